@@ -1,0 +1,144 @@
+"""Ghost-cell boundary conditions (filled by kernels before every stencil).
+
+Velocity, component ``c`` on its face array, side ``s`` with normal axis
+``ax = s // 2``:
+
+- normal component (``c == ax``): wall / free slip / inflow fix the boundary
+  face (0, 0, the inflow velocity); outflow leaves it an unknown and copies
+  it to the ghost face beyond (zero gradient).
+- tangential component: the ghost cell takes ``2 u_b - u_interior`` for wall
+  (u_b = wall velocity) and inflow (u_b = inflow velocity), so that the face
+  value is met half-way; ``u_interior`` for free slip and outflow.
+
+Pressure: ``p_ghost = p_interior`` (homogeneous Neumann) except at an outflow,
+where ``p_ghost = 2 p_out - p_interior`` puts p_out on the boundary face.
+
+``homogeneous = 1`` applies the same rules with all prescribed values zero:
+that is what the Krylov solvers need for their search directions.
+Only the ghost layer *beside* the interior is filled (no edge or corner
+ghosts): no stencil of the flow solver reads those.
+"""
+import functools
+
+import warp as wp
+
+from .common import BC_INFLOW, BC_OUTFLOW, BC_WALL, at, put, shift
+
+
+@functools.cache
+def velocity_ghost_kernel(real):
+    vec3r = wp.types.vector(3, real)
+
+    @wp.kernel(module="unique")
+    def fill_velocity_ghosts(a: wp.array3d(dtype=real), c: int, n: wp.vec3i,
+                             bc_kind: wp.array(dtype=wp.int32), bc_velocity: wp.array(dtype=vec3r),
+                             homogeneous: int):
+        """Launch dim (6, L, L), L >= max(n) + 1; ``a`` holds component ``c``."""
+        side, s, t = wp.tid()
+        ax = side // 2
+        high = side % 2
+        m1 = (ax + 1) % 3
+        m2 = (ax + 2) % 3
+        len1 = n[m1]
+        len2 = n[m2]
+        if m1 == c:
+            len1 = len1 + 1
+        if m2 == c:
+            len2 = len2 + 1
+        if s >= len1 or t >= len2:
+            return
+        I = wp.vec3i(0, 0, 0)
+        I[m1] = s + 1
+        I[m2] = t + 1
+        kind = bc_kind[side]
+        value = real(0.0)
+        if homogeneous == 0:
+            value = bc_velocity[side][c]
+        if c == ax:
+            fb = 1
+            fg = 0
+            fm = 2
+            if high == 1:
+                fb = n[ax] + 1
+                fg = n[ax] + 2
+                fm = n[ax]
+            B = I
+            B[ax] = fb
+            G = I
+            G[ax] = fg
+            if kind == BC_OUTFLOW:
+                put(a, G, at(a, B))
+            else:
+                if kind != BC_INFLOW:
+                    value = real(0.0)
+                M = I
+                M[ax] = fm
+                put(a, B, value)
+                put(a, G, real(2.0) * value - at(a, M))
+        else:
+            g = 0
+            ii = 1
+            if high == 1:
+                g = n[ax] + 1
+                ii = n[ax]
+            G = I
+            G[ax] = g
+            N = I
+            N[ax] = ii
+            if kind == BC_WALL or kind == BC_INFLOW:
+                put(a, G, real(2.0) * value - at(a, N))
+            else:
+                put(a, G, at(a, N))
+
+    return fill_velocity_ghosts
+
+
+@functools.cache
+def pressure_ghost_kernel(real):
+    @wp.kernel(module="unique")
+    def fill_pressure_ghosts(p: wp.array3d(dtype=real), n: wp.vec3i, bc_kind: wp.array(dtype=wp.int32),
+                             bc_pressure: wp.array(dtype=real), homogeneous: int):
+        """Launch dim (6, L, L), L >= max(n)."""
+        side, s, t = wp.tid()
+        ax = side // 2
+        high = side % 2
+        m1 = (ax + 1) % 3
+        m2 = (ax + 2) % 3
+        if s >= n[m1] or t >= n[m2]:
+            return
+        I = wp.vec3i(0, 0, 0)
+        I[m1] = s + 1
+        I[m2] = t + 1
+        G = I
+        N = I
+        G[ax] = 0
+        N[ax] = 1
+        if high == 1:
+            G[ax] = n[ax] + 1
+            N[ax] = n[ax]
+        if bc_kind[side] == BC_OUTFLOW:
+            value = real(0.0)
+            if homogeneous == 0:
+                value = bc_pressure[side]
+            put(p, G, real(2.0) * value - at(p, N))
+        else:
+            put(p, G, at(p, N))
+
+    return fill_pressure_ghosts
+
+
+@functools.cache
+def scalar_ghost_kernel(real):
+    @wp.kernel(module="unique")
+    def fill_scalar_ghosts(a: wp.array3d(dtype=real), n: wp.vec3i):
+        """Zero-gradient ghosts, edges and corners included (material properties).
+
+        Launch dim = a.shape."""
+        i, j, k = wp.tid()
+        ci = wp.clamp(i, 1, n[0])
+        cj = wp.clamp(j, 1, n[1])
+        ck = wp.clamp(k, 1, n[2])
+        if ci != i or cj != j or ck != k:
+            a[i, j, k] = a[ci, cj, ck]
+
+    return fill_scalar_ghosts

@@ -1,0 +1,134 @@
+"""Reductions and bookkeeping that stay on the device between host syncs.
+
+Sums accumulate in float64 whatever the field precision, so a norm over
+10^6 float32 cells keeps its digits.  The time step is chosen on the device
+(:func:`timestep_kernel`) from the velocity maxima, so the step loop needs
+no host round trip.
+"""
+import functools
+
+import warp as wp
+
+# slots of the float64 accumulator array ``acc``
+ACC_CHANGE2, ACC_SPEED2, ACC_MAXDIV, ACC_MAXU0, ACC_MAXU1, ACC_MAXU2 = range(6)
+NUM_ACC = 6
+
+# columns of one diagnostics row, in order
+DIAGNOSTIC_NAMES = (
+    "step", "time", "dt", "cfl", "pressure_iterations", "pressure_residual",
+    "viscous_iterations", "change_rate", "max_divergence_dt", "specific_kinetic_energy",
+)
+
+
+@functools.cache
+def reduction_kernels(real):
+    @wp.kernel(module="unique")
+    def box_sumsq_maxabs(a: wp.array3d(dtype=real), offset: wp.vec3i, length_k: int,
+                         acc: wp.array(dtype=wp.float64), sum_slot: int, max_slot: int):
+        """Sum of squares and max |a| over a box; one thread per (i, j) line (launch dim = box[0:2])."""
+        ti, tj = wp.tid()
+        i = ti + offset[0]
+        j = tj + offset[1]
+        s = wp.float64(0.0)
+        m = wp.float64(0.0)
+        for t in range(length_k):
+            v = wp.float64(a[i, j, t + offset[2]])
+            s += v * v
+            m = wp.max(m, wp.abs(v))
+        if sum_slot >= 0:
+            wp.atomic_add(acc, sum_slot, s)
+        if max_slot >= 0:
+            wp.atomic_max(acc, max_slot, m)
+
+    @wp.kernel(module="unique")
+    def max_divergence(u0: wp.array3d(dtype=real), u1: wp.array3d(dtype=real), u2: wp.array3d(dtype=real),
+                       inv_dx: wp.types.vector(3, real), nk: int, acc: wp.array(dtype=wp.float64)):
+        """max |div u| over interior cells; launch dim (nx, ny)."""
+        ti, tj = wp.tid()
+        i = ti + 1
+        j = tj + 1
+        m = wp.float64(0.0)
+        for t in range(nk):
+            k = t + 1
+            d = ((u0[i + 1, j, k] - u0[i, j, k]) * inv_dx[0] + (u1[i, j + 1, k] - u1[i, j, k]) * inv_dx[1]
+                 + (u2[i, j, k + 1] - u2[i, j, k]) * inv_dx[2])
+            m = wp.max(m, wp.abs(wp.float64(d)))
+        wp.atomic_max(acc, ACC_MAXDIV, m)
+
+    return box_sumsq_maxabs, max_divergence
+
+
+@functools.cache
+def timestep_kernel(real):
+    vec3d = wp.types.vector(3, wp.float64)
+
+    @wp.kernel(module="unique")
+    def choose_timestep(acc: wp.array(dtype=wp.float64), inv_dx: vec3d, fixed_dt: wp.float64,
+                        cfl: wp.float64, dt_viscous: wp.float64, dt_max: wp.float64, dt_first: wp.float64,
+                        growth: wp.float64, end_time: wp.float64,
+                        time: wp.array(dtype=wp.float64), dt_arr: wp.array(dtype=real),
+                        dt_prev: wp.array(dtype=wp.float64)):
+        """dt for the coming step from the velocity maxima in ``acc``; clamps at ``end_time``.
+
+        ``dt_viscous`` is +inf for implicit viscosity; ``fixed_dt`` > 0 overrides the limits.
+        """
+        rate = acc[ACC_MAXU0] * inv_dx[0] + acc[ACC_MAXU1] * inv_dx[1] + acc[ACC_MAXU2] * inv_dx[2]
+        dt = fixed_dt
+        if fixed_dt <= wp.float64(0.0):
+            dt = wp.min(dt_max, dt_viscous)
+            if rate > wp.float64(0.0):
+                dt = wp.min(dt, cfl / rate)
+            if dt_prev[0] > wp.float64(0.0):
+                dt = wp.min(dt, growth * dt_prev[0])
+            else:
+                dt = wp.min(dt, dt_first)
+        remaining = end_time - time[0]
+        if dt >= remaining:
+            dt = wp.max(remaining, wp.float64(0.0))
+        dt_prev[0] = dt
+        dt_arr[0] = real(dt)
+
+    return choose_timestep
+
+
+@functools.cache
+def record_kernel(real):
+    vec3d = wp.types.vector(3, wp.float64)
+
+    @wp.kernel(module="unique")
+    def record_diagnostics(acc: wp.array(dtype=wp.float64), inv_dx: vec3d, dt_prev: wp.array(dtype=wp.float64),
+                           time: wp.array(dtype=wp.float64), step: wp.array(dtype=wp.int32),
+                           p_iter: wp.array(dtype=wp.int32), p_scalars: wp.array(dtype=real),
+                           v_iter0: wp.array(dtype=wp.int32), v_iter1: wp.array(dtype=wp.int32),
+                           v_iter2: wp.array(dtype=wp.int32), num_cells: wp.float64,
+                           row: wp.array(dtype=wp.int32), rows: wp.array2d(dtype=wp.float64)):
+        """Advance time and step, then write one row of DIAGNOSTIC_NAMES."""
+        dt = dt_prev[0]
+        t = time[0] + dt
+        time[0] = t
+        s = step[0] + 1
+        step[0] = s
+        r = row[0]
+        if r >= rows.shape[0]:
+            r = rows.shape[0] - 1
+        row[0] = r + 1
+        speed = wp.sqrt(acc[ACC_SPEED2])
+        change = wp.float64(0.0)
+        if speed > wp.float64(0.0) and dt > wp.float64(0.0):
+            change = wp.sqrt(acc[ACC_CHANGE2]) / (speed * dt)
+        rr0 = wp.float64(p_scalars[7])
+        res = wp.float64(0.0)
+        if rr0 > wp.float64(0.0):
+            res = wp.sqrt(wp.float64(p_scalars[6]) / rr0)
+        rows[r, 0] = wp.float64(s)
+        rows[r, 1] = t
+        rows[r, 2] = dt
+        rows[r, 3] = dt * (acc[ACC_MAXU0] * inv_dx[0] + acc[ACC_MAXU1] * inv_dx[1] + acc[ACC_MAXU2] * inv_dx[2])
+        rows[r, 4] = wp.float64(p_iter[0])
+        rows[r, 5] = res
+        rows[r, 6] = wp.float64(wp.max(v_iter0[0], wp.max(v_iter1[0], v_iter2[0])))
+        rows[r, 7] = change
+        rows[r, 8] = acc[ACC_MAXDIV] * dt
+        rows[r, 9] = wp.float64(0.5) * acc[ACC_SPEED2] / num_cells
+
+    return record_diagnostics

@@ -1,0 +1,253 @@
+"""Momentum equation (eq. 2) on the staggered grid: predictor and correction.
+
+For velocity component ``c`` on face ``I`` (the low-c face of cell ``I``) the
+control volume spans the cells ``I - e_c`` and ``I``.  Discretely::
+
+    u*_c = u_c + dt [ -C_c + (L_c + T_c) / rho_f - (p_I - p_{I-e_c}) / (dx_c rho_f) + g_c ]
+
+- ``C_c = sum_d (F_d^+ - F_d^-) / dx_d``: conservative convection, face
+  values from Barton's flux-delimited scheme, driving velocity the mean of
+  the two neighbouring normal velocities;
+- ``L_c = sum_d d/dx_d (mu du_c/dx_d)`` and ``T_c = sum_d d/dx_d (mu du_d/dx_c)``
+  the two halves of the full stress divergence div(mu [grad u + grad u^T]),
+  mu at cell centres for d == c and at cell edges (harmonic rho/mu mean of
+  the four cells sharing the edge) for d != c;
+- ``rho_f`` the arithmetic mean of the two cells.
+
+With ``implicit_viscous`` the predictor leaves ``L_c`` out; it is then taken
+backward-Euler by solving ``(rho_f/dt) u* - L_c(u*) = (rho_f/dt) u_expl``
+(:func:`helmholtz_kernels`), and ``T_c`` stays explicit.
+
+Pressure is incremental (pressure-correction form): the predictor uses p^n,
+the Poisson problem gives the increment phi, and
+``u_c = u*_c - dt (phi_I - phi_{I-e_c}) / (dx_c rho_f)``, ``p = p + phi``.
+
+The liquid fraction eps_f of eqs 1-2 enters as a factor on every flux; the
+factories take ``liquid_fraction`` so that a scene without particles compiles
+it as the constant 1.  (The particle stage supplies eps_f in a later version.)
+"""
+import functools
+
+import warp as wp
+
+from .common import at, put, shift
+
+
+def _require_no_liquid_fraction(liquid_fraction: bool) -> None:
+    if liquid_fraction:
+        raise NotImplementedError("eps_f != 1 arrives with the particle stage")
+
+
+@functools.cache
+def stencils(real, c: int):
+    """Device functions of the momentum stencil for component ``c``."""
+    vec3r = wp.types.vector(3, real)
+
+    @wp.func
+    def barton(drive: real, up_lo: real, c_lo: real, c_hi: real, up_hi: real,
+               has_up_lo: bool, has_up_hi: bool) -> real:
+        """Barton face value; first-order upwind where no second upwind value exists."""
+        C = c_hi
+        D = c_lo
+        U = up_hi
+        has_up = has_up_hi
+        if drive >= real(0.0):
+            C = c_lo
+            D = c_hi
+            U = up_lo
+            has_up = has_up_lo
+        if not has_up:
+            return C
+        lud = real(1.5) * C - real(0.5) * U
+        cd = real(0.5) * (C + D)
+        if D <= C:
+            return wp.min(C, wp.max(lud, cd))
+        return wp.max(C, wp.min(lud, cd))
+
+    @wp.func
+    def edge_viscosity(rho: wp.array3d(dtype=real), mu: wp.array3d(dtype=real), A: wp.vec3i, d: int) -> real:
+        """mu on the edge shared by cells A, A-e_c, A-e_d, A-e_c-e_d: mean(rho)/mean(rho/mu)."""
+        B = shift(A, c, -1)
+        Cc = shift(A, d, -1)
+        Dd = shift(B, d, -1)
+        r_sum = at(rho, A) + at(rho, B) + at(rho, Cc) + at(rho, Dd)
+        k_sum = (at(rho, A) / at(mu, A) + at(rho, B) / at(mu, B)
+                 + at(rho, Cc) / at(mu, Cc) + at(rho, Dd) / at(mu, Dd))
+        return r_sum / k_sum
+
+    @wp.func
+    def convection(uc: wp.array3d(dtype=real), ud: wp.array3d(dtype=real), I: wp.vec3i, d: int,
+                   n: wp.vec3i, inv_dx: vec3r) -> real:
+        """(F_d^+ - F_d^-)/dx_d for u_c along direction d (d may equal c)."""
+        if d == c:
+            # fluxes at the cell centres I and I - e_c; faces 1..n_c+1 are real
+            Xh = I
+            Xl = shift(I, c, -1)
+            drive_h = real(0.5) * (at(uc, Xh) + at(uc, shift(Xh, c, 1)))
+            drive_l = real(0.5) * (at(uc, Xl) + at(uc, shift(Xl, c, 1)))
+            fh = barton(drive_h, at(uc, shift(Xh, c, -1)), at(uc, Xh), at(uc, shift(Xh, c, 1)),
+                        at(uc, shift(Xh, c, 2)), Xh[c] - 1 >= 1, Xh[c] + 2 <= n[c] + 1)
+            fl = barton(drive_l, at(uc, shift(Xl, c, -1)), at(uc, Xl), at(uc, shift(Xl, c, 1)),
+                        at(uc, shift(Xl, c, 2)), Xl[c] - 1 >= 1, Xl[c] + 2 <= n[c] + 1)
+            return (drive_h * fh - drive_l * fl) * inv_dx[c]
+        # fluxes at the edges between I-e_d | I and I | I+e_d; cells 1..n_d are real
+        Ih = shift(I, d, 1)
+        drive_h = real(0.5) * (at(ud, Ih) + at(ud, shift(Ih, c, -1)))
+        drive_l = real(0.5) * (at(ud, I) + at(ud, shift(I, c, -1)))
+        Il = shift(I, d, -1)
+        fh = barton(drive_h, at(uc, Il), at(uc, I), at(uc, Ih), at(uc, shift(I, d, 2)),
+                    I[d] - 1 >= 1, I[d] + 2 <= n[d])
+        fl = barton(drive_l, at(uc, shift(I, d, -2)), at(uc, Il), at(uc, I), at(uc, Ih),
+                    I[d] - 2 >= 1, I[d] + 1 <= n[d])
+        return (drive_h * fh - drive_l * fl) * inv_dx[d]
+
+    @wp.func
+    def laplacian_part(uc: wp.array3d(dtype=real), rho: wp.array3d(dtype=real), mu: wp.array3d(dtype=real),
+                       I: wp.vec3i, d: int, inv_dx: vec3r) -> real:
+        """d/dx_d (mu du_c/dx_d) at face I."""
+        if d == c:
+            Il = shift(I, c, -1)
+            return (at(mu, I) * (at(uc, shift(I, c, 1)) - at(uc, I))
+                    - at(mu, Il) * (at(uc, I) - at(uc, Il))) * inv_dx[c] * inv_dx[c]
+        Ih = shift(I, d, 1)
+        Il = shift(I, d, -1)
+        mu_h = edge_viscosity(rho, mu, Ih, d)
+        mu_l = edge_viscosity(rho, mu, I, d)
+        return (mu_h * (at(uc, Ih) - at(uc, I)) - mu_l * (at(uc, I) - at(uc, Il))) * inv_dx[d] * inv_dx[d]
+
+    @wp.func
+    def transpose_part(uc: wp.array3d(dtype=real), ud: wp.array3d(dtype=real), rho: wp.array3d(dtype=real),
+                       mu: wp.array3d(dtype=real), I: wp.vec3i, d: int, inv_dx: vec3r) -> real:
+        """d/dx_d (mu du_d/dx_c) at face I (for d == c identical to the Laplacian part)."""
+        if d == c:
+            return laplacian_part(uc, rho, mu, I, d, inv_dx)
+        Ih = shift(I, d, 1)
+        mu_h = edge_viscosity(rho, mu, Ih, d)
+        mu_l = edge_viscosity(rho, mu, I, d)
+        grad_h = (at(ud, Ih) - at(ud, shift(Ih, c, -1))) * inv_dx[c]
+        grad_l = (at(ud, I) - at(ud, shift(I, c, -1))) * inv_dx[c]
+        return (mu_h * grad_h - mu_l * grad_l) * inv_dx[d]
+
+    @wp.func
+    def face_density(rho: wp.array3d(dtype=real), I: wp.vec3i) -> real:
+        return real(0.5) * (at(rho, I) + at(rho, shift(I, c, -1)))
+
+    return barton, convection, laplacian_part, transpose_part, face_density
+
+
+@functools.cache
+def predictor_kernel(real, c: int, implicit_viscous: bool, liquid_fraction: bool = False):
+    """u*_c over the unknown faces of component c (launch dim = box shape).
+
+    ``u0, u1, u2`` are the x, y, z velocity arrays, ``out`` receives u*_c
+    (or u_expl_c when ``implicit_viscous``).
+    """
+    _require_no_liquid_fraction(liquid_fraction)
+    vec3r = wp.types.vector(3, real)
+    _, convection, laplacian_part, transpose_part, face_density = stencils(real, c)
+    a1 = (c + 1) % 3
+    a2 = (c + 2) % 3
+
+    @wp.kernel(module="unique")
+    def momentum_predictor(u0: wp.array3d(dtype=real), u1: wp.array3d(dtype=real), u2: wp.array3d(dtype=real),
+                           p: wp.array3d(dtype=real), rho: wp.array3d(dtype=real), mu: wp.array3d(dtype=real),
+                           gravity: real, dt_arr: wp.array(dtype=real), n: wp.vec3i, inv_dx: vec3r,
+                           offset: wp.vec3i, out: wp.array3d(dtype=real)):
+        t = wp.tid()
+        I = wp.vec3i(t[0], t[1], t[2]) + offset
+        # the arrays of the three components, seen from component c
+        uc = u0
+        ua = u1
+        ub = u2
+        if wp.static(c == 1):
+            uc = u1
+            ua = u2
+            ub = u0
+        if wp.static(c == 2):
+            uc = u2
+            ua = u0
+            ub = u1
+        conv = (convection(uc, uc, I, c, n, inv_dx) + convection(uc, ua, I, a1, n, inv_dx)
+                + convection(uc, ub, I, a2, n, inv_dx))
+        visc = (transpose_part(uc, uc, rho, mu, I, c, inv_dx) + transpose_part(uc, ua, rho, mu, I, a1, inv_dx)
+                + transpose_part(uc, ub, rho, mu, I, a2, inv_dx))
+        if wp.static(not implicit_viscous):
+            visc += (laplacian_part(uc, rho, mu, I, c, inv_dx) + laplacian_part(uc, rho, mu, I, a1, inv_dx)
+                     + laplacian_part(uc, rho, mu, I, a2, inv_dx))
+        rho_f = face_density(rho, I)
+        grad_p = (at(p, I) - at(p, shift(I, c, -1))) * inv_dx[c]
+        rate = -conv + (visc - grad_p) / rho_f + gravity
+        put(out, I, at(uc, I) + dt_arr[0] * rate)
+
+    return momentum_predictor
+
+
+@functools.cache
+def helmholtz_kernels(real, c: int):
+    """Backward-Euler viscous operator of component c: A x = (rho_f/dt) x - L_c(x).
+
+    Returns (apply, residual0, inv_diagonal) kernels, all over the unknown box:
+    ``apply`` y = A x; ``residual0`` r = L_c(x0) (= b - A x0 for b = rho_f/dt x0);
+    ``inv_diagonal`` the Jacobi preconditioner 1 / (rho_f/dt + sum of the
+    stencil's neighbour weights), boundary corrections left out (any positive
+    diagonal is a valid preconditioner).
+    """
+    vec3r = wp.types.vector(3, real)
+    _, _, laplacian_part, _, face_density = stencils(real, c)
+    a1 = (c + 1) % 3
+    a2 = (c + 2) % 3
+
+    @wp.func
+    def lap(x: wp.array3d(dtype=real), rho: wp.array3d(dtype=real), mu: wp.array3d(dtype=real),
+            I: wp.vec3i, inv_dx: vec3r) -> real:
+        return (laplacian_part(x, rho, mu, I, c, inv_dx) + laplacian_part(x, rho, mu, I, a1, inv_dx)
+                + laplacian_part(x, rho, mu, I, a2, inv_dx))
+
+    @wp.kernel(module="unique")
+    def helmholtz_apply(x: wp.array3d(dtype=real), rho: wp.array3d(dtype=real), mu: wp.array3d(dtype=real),
+                        dt_arr: wp.array(dtype=real), inv_dx: vec3r, offset: wp.vec3i, y: wp.array3d(dtype=real)):
+        t = wp.tid()
+        I = wp.vec3i(t[0], t[1], t[2]) + offset
+        put(y, I, face_density(rho, I) / dt_arr[0] * at(x, I) - lap(x, rho, mu, I, inv_dx))
+
+    @wp.kernel(module="unique")
+    def helmholtz_residual0(x: wp.array3d(dtype=real), rho: wp.array3d(dtype=real), mu: wp.array3d(dtype=real),
+                            inv_dx: vec3r, offset: wp.vec3i, r: wp.array3d(dtype=real)):
+        t = wp.tid()
+        I = wp.vec3i(t[0], t[1], t[2]) + offset
+        put(r, I, lap(x, rho, mu, I, inv_dx))
+
+    @wp.kernel(module="unique")
+    def helmholtz_inv_diagonal(rho: wp.array3d(dtype=real), mu: wp.array3d(dtype=real),
+                               dt_arr: wp.array(dtype=real), inv_dx: vec3r, offset: wp.vec3i,
+                               inv_diag: wp.array3d(dtype=real)):
+        t = wp.tid()
+        I = wp.vec3i(t[0], t[1], t[2]) + offset
+        # the stencil's weights, read off by applying -L to a unit spike is
+        # costlier than summing them: the harmonic mu is recomputed instead
+        mu_sum_c = (at(mu, I) + at(mu, shift(I, c, -1))) * inv_dx[c] * inv_dx[c]
+        diag = face_density(rho, I) / dt_arr[0] + mu_sum_c
+        diag += real(2.0) * at(mu, I) * (inv_dx[a1] * inv_dx[a1] + inv_dx[a2] * inv_dx[a2])
+        put(inv_diag, I, real(1.0) / diag)
+
+    return helmholtz_apply, helmholtz_residual0, helmholtz_inv_diagonal
+
+
+@functools.cache
+def correction_kernel(real, c: int):
+    """u_c = u*_c - dt/rho_f dphi/dx_c on the unknown faces; ``change`` gets u^{n+1} - u^n."""
+    vec3r = wp.types.vector(3, real)
+    _, _, _, _, face_density = stencils(real, c)
+
+    @wp.kernel(module="unique")
+    def velocity_correction(u_star: wp.array3d(dtype=real), phi: wp.array3d(dtype=real),
+                            rho: wp.array3d(dtype=real), dt_arr: wp.array(dtype=real), inv_dx: vec3r,
+                            offset: wp.vec3i, u: wp.array3d(dtype=real), change: wp.array3d(dtype=real)):
+        t = wp.tid()
+        I = wp.vec3i(t[0], t[1], t[2]) + offset
+        grad = (at(phi, I) - at(phi, shift(I, c, -1))) * inv_dx[c]
+        new = at(u_star, I) - dt_arr[0] * grad / face_density(rho, I)
+        put(change, I, new - at(u, I))
+        put(u, I, new)
+
+    return velocity_correction

@@ -1,0 +1,243 @@
+"""The flow stage: staggered finite-volume Navier-Stokes with a projection step.
+
+One call of :meth:`FlowStage.step` (the paper's "two-step projection-correction
+method with an implicit treatment of the pressure", in incremental form):
+
+1. predictor ``u*`` from explicit Barton convection, the full viscous stress
+   (explicit, or its ``grad u`` half backward-Euler by CG), gravity and the
+   old pressure gradient (:mod:`warpvofdp.kernels.momentum`);
+2. pressure Poisson problem ``-div(1/rho grad phi) = -div(u*)/dt`` by PCG;
+3. correction ``u = u* - dt/rho grad phi`` and ``p += phi``.
+
+Material properties ``rho``, ``mu`` are cell-centred device arrays that a
+VOF stage overwrites (eqs 4-5) before the flow stage runs; a single-phase
+scene fills them once.
+"""
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import warp as wp
+
+from .grid import Grid
+from .kernels.boundary import pressure_ghost_kernel, scalar_ghost_kernel, velocity_ghost_kernel
+from .kernels.common import BC_CODES
+from .kernels.momentum import correction_kernel, helmholtz_kernels, predictor_kernel
+from .kernels.pressure import poisson_kernels
+from .linear import ConjugateGradient, JacobiPreconditioner
+from .scene import Scene
+
+logger = logging.getLogger(__name__)
+
+
+def unknown_box(grid: Grid, scene: Scene, c: int) -> tuple[tuple[int, int, int], tuple[int, int, int]]:
+    """(offset, extent) of the unknown faces of velocity component ``c``.
+
+    Faces on walls, free-slip walls and inflows are fixed; outflow faces are unknowns.
+    """
+    n = grid.cells
+    lo, hi = [1, 1, 1], list(n)
+    low_bc = scene.boundaries.by_side(2 * c).kind
+    high_bc = scene.boundaries.by_side(2 * c + 1).kind
+    lo[c] = 1 if low_bc == "outflow" else 2
+    hi[c] = n[c] + 1 if high_bc == "outflow" else n[c]
+    return tuple(lo), tuple(h - l + 1 for l, h in zip(lo, hi))
+
+
+class BoundaryData:
+    """Device copies of the per-face boundary conditions and the ghost fills."""
+
+    def __init__(self, scene: Scene, grid: Grid, real, device):
+        self.real, self.device = real, device
+        bcs = [scene.boundaries.by_side(s) for s in range(6)]
+        vec3r = wp.types.vector(3, real)
+        self.kind = wp.array([BC_CODES[b.kind] for b in bcs], dtype=wp.int32, device=device)
+        self.velocity = wp.array([vec3r(*b.velocity) for b in bcs], dtype=vec3r, device=device)
+        self.pressure = wp.array([b.pressure for b in bcs], dtype=real, device=device)
+        self.n = wp.vec3i(*grid.cells)
+        span = max(grid.cells) + 1
+        self._dim = (6, span, span)
+        self._fill_u = velocity_ghost_kernel(real)
+        self._fill_p = pressure_ghost_kernel(real)
+        self._fill_s = scalar_ghost_kernel(real)
+
+    def fill_velocity(self, a, c: int, homogeneous: bool = False) -> None:
+        wp.launch(self._fill_u, dim=self._dim, inputs=[a, c, self.n, self.kind, self.velocity, int(homogeneous)],
+                  device=self.device)
+
+    def fill_pressure(self, p, homogeneous: bool = False) -> None:
+        wp.launch(self._fill_p, dim=self._dim, inputs=[p, self.n, self.kind, self.pressure, int(homogeneous)],
+                  device=self.device)
+
+    def fill_scalar(self, a) -> None:
+        wp.launch(self._fill_s, dim=a.shape, inputs=[a, self.n], device=self.device)
+
+
+class PoissonOperator:
+    """A x = -div(1/rho grad x) on the interior cells (homogeneous ghost BCs)."""
+
+    def __init__(self, grid: Grid, bc: BoundaryData, rho, real, device):
+        self.shape = grid.cell_shape
+        self.offset = wp.vec3i(1, 1, 1)
+        self.box = tuple(grid.cells)
+        self.bc, self.rho, self.device = bc, rho, device
+        self.inv_dx = wp.types.vector(3, real)(*[1.0 / d for d in grid.spacing])
+        _, self._apply, self._inv_diag, _, _ = poisson_kernels(real)
+
+    def apply(self, x, y) -> None:
+        self.bc.fill_pressure(x, homogeneous=True)
+        wp.launch(self._apply, dim=self.box, inputs=[x, self.rho, self.inv_dx, self.offset, y], device=self.device)
+
+    def inverse_diagonal(self, out) -> None:
+        wp.launch(self._inv_diag, dim=self.box, inputs=[self.rho, self.inv_dx, self.offset, out], device=self.device)
+
+
+class HelmholtzOperator:
+    """A x = (rho_f/dt) x - div(mu grad x) for velocity component ``c`` (backward-Euler viscosity)."""
+
+    def __init__(self, grid: Grid, scene: Scene, bc: BoundaryData, c: int, rho, mu, dt, real, device):
+        self.c = c
+        self.shape = grid.face_shape(c)
+        offset, self.box = unknown_box(grid, scene, c)
+        self.offset = wp.vec3i(*offset)
+        self.bc, self.rho, self.mu, self.dt, self.device = bc, rho, mu, dt, device
+        self.inv_dx = wp.types.vector(3, real)(*[1.0 / d for d in grid.spacing])
+        self._apply, self.residual0_kernel, self._inv_diag = helmholtz_kernels(real, c)
+
+    def apply(self, x, y) -> None:
+        self.bc.fill_velocity(x, self.c, homogeneous=True)
+        wp.launch(self._apply, dim=self.box, inputs=[x, self.rho, self.mu, self.dt, self.inv_dx, self.offset, y],
+                  device=self.device)
+
+    def inverse_diagonal(self, out) -> None:
+        wp.launch(self._inv_diag, dim=self.box, inputs=[self.rho, self.mu, self.dt, self.inv_dx, self.offset, out],
+                  device=self.device)
+
+
+@wp.kernel
+def _add_box_f32(src: wp.array3d(dtype=wp.float32), offset: wp.vec3i, dst: wp.array3d(dtype=wp.float32)):
+    t = wp.tid()
+    dst[t[0] + offset[0], t[1] + offset[1], t[2] + offset[2]] += src[t[0] + offset[0], t[1] + offset[1], t[2] + offset[2]]
+
+
+@wp.kernel
+def _add_box_f64(src: wp.array3d(dtype=wp.float64), offset: wp.vec3i, dst: wp.array3d(dtype=wp.float64)):
+    t = wp.tid()
+    dst[t[0] + offset[0], t[1] + offset[1], t[2] + offset[2]] += src[t[0] + offset[0], t[1] + offset[1], t[2] + offset[2]]
+
+
+class FlowStage:
+    """Device state and kernels of the liquid flow; see the module docstring.
+
+    Arrays (ghosted, see :mod:`warpvofdp.grid`): ``u[c]`` velocity [m/s] on
+    faces, ``p`` pressure [Pa], ``rho`` [kg/m^3] and ``mu`` [Pa s] on cells.
+    ``dt`` is a one-element device array [s] written by the time-step kernel.
+    """
+
+    name = "flow"
+
+    def __init__(self, scene: Scene, grid: Grid, real, device, dt):
+        self.scene, self.grid, self.real, self.device, self.dt = scene, grid, real, device, dt
+        self.implicit_viscous = scene.time.viscous == "implicit"
+        self.bc = BoundaryData(scene, grid, real, device)
+        self.u = [wp.zeros(grid.face_shape(c), dtype=real, device=device) for c in range(3)]
+        self.u_star = [wp.zeros(grid.face_shape(c), dtype=real, device=device) for c in range(3)]
+        self.p = wp.zeros(grid.cell_shape, dtype=real, device=device)
+        self.phi = wp.zeros(grid.cell_shape, dtype=real, device=device)
+        self.rho = wp.full(grid.cell_shape, scene.liquid.density, dtype=real, device=device)
+        self.mu = wp.full(grid.cell_shape, scene.liquid.viscosity, dtype=real, device=device)
+        self.inv_dx = wp.types.vector(3, real)(*[1.0 / d for d in grid.spacing])
+        self.n = wp.vec3i(*grid.cells)
+        self.boxes = [unknown_box(grid, scene, c) for c in range(3)]
+        self.gravity = [real(g) for g in scene.gravity]
+        self._predict = [predictor_kernel(real, c, self.implicit_viscous) for c in range(3)]
+        self._correct = [correction_kernel(real, c) for c in range(3)]
+        self._rhs, _, _, self._add_increment, _ = poisson_kernels(real)
+        self._add_box = _add_box_f32 if real == wp.float32 else _add_box_f64
+
+        num = scene.numerics
+        self.poisson = PoissonOperator(grid, self.bc, self.rho, real, device)
+        self.pressure_pre = JacobiPreconditioner(self.poisson, real, device)
+        self.pressure_cg = ConjugateGradient(self.poisson, self.pressure_pre, real, device,
+                                             num.pressure_rtol, num.pressure_max_iter,
+                                             singular=not scene.boundaries.has_pressure_outlet)
+        self.viscous_cg = []
+        self._delta = []
+        if self.implicit_viscous:
+            for c in range(3):
+                op = HelmholtzOperator(grid, scene, self.bc, c, self.rho, self.mu, dt, real, device)
+                pre = JacobiPreconditioner(op, real, device)
+                self.viscous_cg.append(ConjugateGradient(op, pre, real, device, num.viscous_rtol,
+                                                         num.viscous_max_iter))
+                self._delta.append(wp.zeros(grid.face_shape(c), dtype=real, device=device))
+        self.properties_changed()
+        for c in range(3):
+            self.bc.fill_velocity(self.u[c], c)
+        self.bc.fill_pressure(self.p)
+
+    def properties_changed(self) -> None:
+        """Refresh what depends on rho and mu (ghosts, Poisson preconditioner)."""
+        self.bc.fill_scalar(self.rho)
+        self.bc.fill_scalar(self.mu)
+        self.pressure_pre.setup()
+
+    def step(self) -> None:
+        dev, bc = self.device, self.bc
+        for c in range(3):
+            offset, box = self.boxes[c]
+            wp.launch(self._predict[c], dim=box,
+                      inputs=[self.u[0], self.u[1], self.u[2], self.p, self.rho, self.mu, self.gravity[c],
+                              self.dt, self.n, self.inv_dx, wp.vec3i(*offset), self.u_star[c]], device=dev)
+        if self.implicit_viscous:
+            for c in range(3):
+                self._implicit_viscous_solve(c)
+        for c in range(3):
+            bc.fill_velocity(self.u_star[c], c)
+        cg = self.pressure_cg
+        wp.launch(self._rhs, dim=self.grid.cells,
+                  inputs=[self.u_star[0], self.u_star[1], self.u_star[2], self.dt, self.inv_dx, cg.residual],
+                  device=dev)
+        self.phi.zero_()
+        cg.solve(self.phi)
+        bc.fill_pressure(self.phi, homogeneous=True)
+        for c in range(3):
+            offset, box = self.boxes[c]
+            wp.launch(self._correct[c], dim=box,
+                      inputs=[self.u_star[c], self.phi, self.rho, self.dt, self.inv_dx, wp.vec3i(*offset),
+                              self.u[c], self.u_star[c]], device=dev)
+            bc.fill_velocity(self.u[c], c)
+        wp.launch(self._add_increment, dim=self.grid.cells, inputs=[self.phi, self.p], device=dev)
+        bc.fill_pressure(self.p)
+
+    def _implicit_viscous_solve(self, c: int) -> None:
+        """u*_c = u_expl + delta with (rho/dt - L) delta = L(u_expl) (homogeneous BCs on delta)."""
+        cg = self.viscous_cg[c]
+        op = cg.op
+        self.bc.fill_velocity(self.u_star[c], c)
+        wp.launch(op.residual0_kernel, dim=op.box,
+                  inputs=[self.u_star[c], self.rho, self.mu, op.inv_dx, op.offset, cg.residual], device=self.device)
+        cg.pre.setup()
+        delta = self._delta[c]
+        delta.zero_()
+        cg.solve(delta)
+        wp.launch(self._add_box, dim=op.box, inputs=[delta, op.offset, self.u_star[c]], device=self.device)
+
+    # ---- host-side views (output intervals only) -------------------------------------------
+    def cell_velocity(self) -> list[np.ndarray]:
+        """Cell-centred velocity components [m/s], each (nx, ny, nz): mean of the two faces."""
+        out = []
+        for c in range(3):
+            a = self.u[c].numpy()
+            lo = [slice(1, -1)] * 3
+            hi = [slice(1, -1)] * 3
+            lo[c] = slice(1, -2)
+            hi[c] = slice(2, -1)
+            out.append(0.5 * (a[tuple(lo)] + a[tuple(hi)]))
+        return out
+
+    def fields(self) -> dict[str, np.ndarray]:
+        """Cell-centred output fields, each (nx, ny, nz)."""
+        ux, uy, uz = self.cell_velocity()
+        return {"velocity_x": ux, "velocity_y": uy, "velocity_z": uz,
+                "pressure": self.p.numpy()[1:-1, 1:-1, 1:-1]}

@@ -1,0 +1,114 @@
+"""Matrix-free preconditioned conjugate gradients on ghosted 3-D arrays.
+
+An *operator* is any object with
+
+- ``shape``: the ghosted array shape, ``offset`` and ``box``: the first
+  index and the extent of the unknowns;
+- ``apply(x, y)``: ``y = A x`` on the box (it fills x's ghosts itself);
+- ``inverse_diagonal(out)``: ``1/diag(A)`` (or any positive stand-in) on the box.
+
+A *preconditioner* has ``setup()`` and ``apply(r, z)`` (z = M^-1 r on the box).
+:class:`JacobiPreconditioner` is the simple one; a multigrid preconditioner
+plugs in through the same two methods.
+
+The solve is capturable in a CUDA graph: the loop runs through
+``wp.capture_while`` on a device flag, scalars never leave the device, and the
+iteration count and residual are read only when the caller wants them.
+"""
+from __future__ import annotations
+
+import logging
+
+import warp as wp
+import warp.utils
+
+from .kernels.linalg import RR, RZ_NEW, PAP, cg_kernels
+
+logger = logging.getLogger(__name__)
+
+
+class JacobiPreconditioner:
+    """z = r / diag(A)."""
+
+    def __init__(self, operator, dtype, device):
+        self.operator = operator
+        self.inv_diag = wp.zeros(operator.shape, dtype=dtype, device=device)
+        self._jacobi = cg_kernels(dtype)[0]
+        self.device = device
+
+    def setup(self) -> None:
+        self.operator.inverse_diagonal(self.inv_diag)
+
+    def apply(self, r, z) -> None:
+        op = self.operator
+        wp.launch(self._jacobi, dim=op.box, inputs=[r, self.inv_diag, op.offset, z], device=self.device)
+
+
+class ConjugateGradient:
+    """Solves ``A x = b`` for ``x``; the caller puts ``b - A x0`` in :attr:`residual`.
+
+    ``rtol`` is the reduction of the residual 2-norm; ``singular`` removes the
+    mean of the initial residual first (pure-Neumann Poisson problems, whose
+    null space is the constant).
+    """
+
+    def __init__(self, operator, preconditioner, dtype, device, rtol: float, max_iter: int,
+                 singular: bool = False):
+        self.op = operator
+        self.pre = preconditioner
+        self.dtype = dtype
+        self.device = device
+        self.rtol = float(rtol)
+        self.max_iter = int(max_iter)
+        self.singular = singular
+        shape = operator.shape
+        self.residual = wp.zeros(shape, dtype=dtype, device=device)
+        self._z = wp.zeros(shape, dtype=dtype, device=device)
+        self._p = wp.zeros(shape, dtype=dtype, device=device)
+        self._Ap = wp.zeros(shape, dtype=dtype, device=device)
+        self.scalars = wp.zeros(8, dtype=dtype, device=device)
+        self.iteration = wp.zeros(1, dtype=wp.int32, device=device)
+        self._active = wp.zeros(1, dtype=wp.int32, device=device)
+        self._sum = wp.zeros(1, dtype=dtype, device=device)
+        (_, self._copy, self._start, self._update_xr, self._next, self._update_p,
+         self._mean_remove) = cg_kernels(dtype)
+        self._count = float(operator.box[0] * operator.box[1] * operator.box[2])
+        # one-element views of the scalar slots, made once (stable pointers for graph capture)
+        self._slots = {k: self.scalars[k:k + 1] for k in (RZ_NEW, RR, PAP)}
+
+    def _dot(self, a, b, slot: int) -> None:
+        warp.utils.array_inner(a, b, out=self._slots[slot])
+
+    def solve(self, x) -> None:
+        """Iterate on ``x`` (its box) from the residual already in :attr:`residual`."""
+        op, dev = self.op, self.device
+        r, z, p = self.residual, self._z, self._p
+        if self.singular:
+            warp.utils.array_sum(r, out=self._sum)
+            wp.launch(self._mean_remove, dim=op.box, inputs=[r, self._sum, self._count, op.offset], device=dev)
+        self.pre.apply(r, z)
+        wp.launch(self._copy, dim=op.box, inputs=[z, op.offset, p], device=dev)
+        self._dot(r, z, RZ_NEW)
+        self._dot(r, r, RR)
+        wp.launch(self._start, dim=1, inputs=[self.scalars, self.dtype(self.rtol), self.max_iter,
+                                               self.iteration, self._active], device=dev)
+        wp.capture_while(self._active, self._iterate, x=x)
+
+    def _iterate(self, x) -> None:
+        op, dev = self.op, self.device
+        r, z, p, Ap = self.residual, self._z, self._p, self._Ap
+        op.apply(p, Ap)
+        self._dot(p, Ap, PAP)
+        wp.launch(self._update_xr, dim=op.box, inputs=[x, r, p, Ap, self.scalars, op.offset], device=dev)
+        self.pre.apply(r, z)
+        self._dot(r, z, RZ_NEW)
+        self._dot(r, r, RR)
+        wp.launch(self._next, dim=1, inputs=[self.scalars, self.max_iter, self.iteration, self._active], device=dev)
+        wp.launch(self._update_p, dim=op.box, inputs=[p, z, self.scalars, op.offset], device=dev)
+
+    def result(self) -> tuple[int, float]:
+        """(iterations, relative residual) of the last solve (a host sync)."""
+        s = self.scalars.numpy()
+        rr0 = float(s[7])
+        rel = (float(s[6]) / rr0) ** 0.5 if rr0 > 0 else 0.0
+        return int(self.iteration.numpy()[0]), rel

@@ -1,0 +1,278 @@
+"""HDF5 output of a run, its XDMF sidecar, and the run's ``summary.json``.
+
+One run writes ``<out_dir>/<case>.h5`` and ``<out_dir>/<case>.xdmf``.
+ParaView and VisIt open the ``.xdmf`` (reader "XDMF Reader", Xdmf 3); any
+HDF5 tool opens the ``.h5``.  Layout (``format_version`` 1)::
+
+    /                       attrs: case, format_version, created (ISO 8601, UTC),
+                            plus every key of the run's ``attrs``; values that
+                            are dict/list/tuple are stored as JSON strings
+                            (e.g. the scene under "scene")
+    /grid                   attrs: cells (nx, ny, nz), lengths [m], spacing [m],
+                            origin [m]
+    /grid/x_centres  (nx,)  cell-centre coordinates [m], attr units="m"
+    /grid/y_centres  (ny,)    "
+    /grid/z_centres  (nz,)    "
+    /grid/x_faces    (nx+1,) face coordinates [m], attr units="m"
+    /grid/y_faces    (ny+1,)   "
+    /grid/z_faces    (nz+1,)   "
+    /diagnostics/<name> (n,) float64 time series, one per diagnostic (no units),
+                            grown by every append_diagnostics call
+    /fields/times    (m,)   time of each snapshot [s]
+    /fields/NNNNNN          snapshot NNNNNN (6-digit counter from 000000),
+                            attrs: time [s], step
+    /fields/NNNNNN/<name> (nz, ny, nx)  one cell-centred field, stored
+                            TRANSPOSED (x fastest, the XDMF/VTK order): the
+                            value of cell (i, j, k) is at [k, j, i]; attr
+                            units where known (velocity_* "m/s", pressure "Pa",
+                            density "kg/m^3", viscosity "Pa s")
+
+The file is flushed after every diagnostics append and every snapshot, so a
+run that is killed leaves a file h5py opens, holding everything flushed.
+
+The sidecar is an Xdmf 3 temporal collection of 3DCoRectMesh grids (points
+``nz+1 ny+1 nx+1``, ORIGIN_DXDYDZ geometry in z y x order); each field is a
+Cell-centred scalar Attribute pointing into ``<case>.h5`` by relative name.
+It is rewritten atomically (temporary file + rename) after every snapshot.
+"""
+from __future__ import annotations
+
+import datetime
+import json
+import logging
+import os
+import pathlib
+import tempfile
+import xml.etree.ElementTree as ET
+from typing import TYPE_CHECKING, Any
+
+import h5py
+import numpy as np
+
+if TYPE_CHECKING:
+    from warpvofdp.grid import Grid
+
+logger = logging.getLogger(__name__)
+
+FORMAT_VERSION = 1
+_RESERVED_ATTRS = ("case", "format_version", "created")
+_FIELD_UNITS = {
+    "velocity_x": "m/s",
+    "velocity_y": "m/s",
+    "velocity_z": "m/s",
+    "pressure": "Pa",
+    "density": "kg/m^3",
+    "viscosity": "Pa s",
+}
+_CHUNK = 1024  # rows per chunk of the growing 1-D datasets
+
+
+def _json_default(obj: Any) -> Any:
+    """Make numpy scalars/arrays and paths JSON-serialisable."""
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, pathlib.PurePath):
+        return str(obj)
+    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
+
+
+def _attr_value(value: Any) -> Any:
+    """An HDF5-storable attribute value: containers and None become JSON strings."""
+    if value is None or isinstance(value, (dict, list, tuple)):
+        return json.dumps(value, default=_json_default)
+    if isinstance(value, pathlib.PurePath):
+        return str(value)
+    return value
+
+
+def _atomic_write_text(path: pathlib.Path, text: str) -> None:
+    """Write ``text`` to ``path`` via a temporary file in the same folder + rename."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+
+
+def _growing(group: h5py.Group, name: str) -> h5py.Dataset:
+    return group.create_dataset(name, shape=(0,), maxshape=(None,), chunks=(_CHUNK,), dtype="f8")
+
+
+def _append(dset: h5py.Dataset, values: np.ndarray) -> None:
+    n = dset.shape[0]
+    dset.resize((n + len(values),))
+    dset[n:] = values
+
+
+class RunWriter:
+    """HDF5 output of one run: <out_dir>/<case>.h5 plus <out_dir>/<case>.xdmf sidecar.
+
+    ``out_dir`` is created if missing; an existing ``<case>.h5`` is overwritten.
+    ``attrs`` become root attributes (see the module docstring); ``diagnostic_names``
+    fixes the columns of :meth:`append_diagnostics`.  Usable as a context manager.
+    """
+
+    def __init__(self, out_dir: pathlib.Path, case: str, grid: Grid,
+                 attrs: dict, diagnostic_names: list[str]):
+        if not case or case in (".", "..") or pathlib.Path(case).name != case:
+            raise ValueError(f"case name {case!r} is not a plain file name")
+        if len(set(diagnostic_names)) != len(diagnostic_names):
+            raise ValueError(f"duplicate diagnostic names in {diagnostic_names}")
+        reserved = set(attrs) & set(_RESERVED_ATTRS)
+        if reserved:
+            raise ValueError(f"attrs may not set the reserved keys {sorted(reserved)}")
+
+        self.out_dir = pathlib.Path(out_dir)
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        self.case = case
+        self.grid = grid
+        self.path = self.out_dir / f"{case}.h5"
+        self.xdmf_path = self.out_dir / f"{case}.xdmf"
+        self.diagnostic_names = list(diagnostic_names)
+        self._snapshots: list[tuple[str, float, dict[str, np.dtype]]] = []
+
+        self._file = h5py.File(self.path, "w")
+        try:
+            self._write_header(attrs)
+        except BaseException:
+            self._file.close()
+            raise
+        logger.info("writing %s", self.path)
+
+    def _write_header(self, attrs: dict) -> None:
+        """Root attributes, /grid, and the empty growing datasets."""
+        f, grid = self._file, self.grid
+        f.attrs["case"] = self.case
+        f.attrs["format_version"] = FORMAT_VERSION
+        f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+        for key, value in attrs.items():
+            f.attrs[key] = _attr_value(value)
+
+        g = f.create_group("grid")
+        g.attrs["cells"] = np.asarray(grid.cells, dtype=np.int64)
+        g.attrs["lengths"] = np.asarray(grid.lengths, dtype=np.float64)
+        g.attrs["spacing"] = np.asarray(grid.spacing, dtype=np.float64)
+        g.attrs["origin"] = np.asarray(grid.origin, dtype=np.float64)
+        for axis, x in enumerate("xyz"):
+            for kind, coords in (("centres", grid.centres(axis)), ("faces", grid.faces(axis))):
+                g.create_dataset(f"{x}_{kind}", data=coords).attrs["units"] = "m"
+
+        diag = f.create_group("diagnostics")
+        self._diag = [_growing(diag, name) for name in self.diagnostic_names]
+        self._times = _growing(f.create_group("fields"), "times")
+        self._times.attrs["units"] = "s"
+        f.flush()
+
+    # -- writing -----------------------------------------------------------
+    def _check_open(self) -> None:
+        if self._file is None:
+            raise RuntimeError(f"RunWriter for {self.path} is closed")
+
+    def append_diagnostics(self, rows: np.ndarray) -> None:
+        """Append ``rows``, shape (n, len(diagnostic_names)) (or one row, shape (m,)),
+        to the ``/diagnostics`` time series, then flush the file."""
+        self._check_open()
+        rows = np.atleast_2d(np.asarray(rows, dtype=np.float64))
+        if rows.ndim != 2 or rows.shape[1] != len(self._diag):
+            raise ValueError(f"diagnostic rows have shape {rows.shape}, "
+                             f"expected (n, {len(self._diag)})")
+        for column, dset in enumerate(self._diag):
+            _append(dset, rows[:, column])
+        self._file.flush()
+
+    def write_fields(self, time: float, step: int, fields: dict[str, np.ndarray]) -> None:
+        """Write one snapshot at ``time`` [s] and ``step``.
+
+        Each field is cell-centred without ghosts, numpy shape (nx, ny, nz) indexed
+        [i, j, k]; it is stored transposed, shape (nz, ny, nx).  The file is then
+        flushed and the XDMF sidecar rewritten.
+        """
+        self._check_open()
+        cells = tuple(self.grid.cells)
+        arrays = {}
+        for name, value in fields.items():
+            if not name or "/" in name:
+                raise ValueError(f"field name {name!r} is not a valid dataset name")
+            a = np.asarray(value)
+            if a.shape != cells:
+                raise ValueError(f"field {name!r} has shape {a.shape}, expected {cells}")
+            if a.dtype == np.bool_:
+                a = a.astype(np.uint8)
+            if a.dtype.kind not in "fiu":
+                raise TypeError(f"field {name!r} has unsupported dtype {a.dtype}")
+            arrays[name] = np.ascontiguousarray(a.transpose(2, 1, 0))
+
+        label = f"{len(self._snapshots):06d}"
+        group = self._file["fields"].create_group(label)
+        group.attrs["time"] = float(time)
+        group.attrs["step"] = int(step)
+        for name, a in arrays.items():
+            dset = group.create_dataset(name, data=a)
+            if name in _FIELD_UNITS:
+                dset.attrs["units"] = _FIELD_UNITS[name]
+        _append(self._times, np.array([float(time)]))
+        self._file.flush()
+        self._snapshots.append((label, float(time), {n: a.dtype for n, a in arrays.items()}))
+        _atomic_write_text(self.xdmf_path, self._xdmf())
+        logger.debug("snapshot %s at t = %g s (step %d): %s", label, time, step, list(arrays))
+
+    def _xdmf(self) -> str:
+        """The XDMF 3 sidecar text for all snapshots written so far."""
+        nx, ny, nz = self.grid.cells
+        (ox, oy, oz), (dx, dy, dz) = self.grid.origin, self.grid.spacing
+        root = ET.Element("Xdmf", Version="3.0")
+        domain = ET.SubElement(root, "Domain")
+        series = ET.SubElement(domain, "Grid", Name=self.case, GridType="Collection",
+                               CollectionType="Temporal")
+        for label, time, dtypes in self._snapshots:
+            grid = ET.SubElement(series, "Grid", Name=f"snapshot_{label}", GridType="Uniform")
+            ET.SubElement(grid, "Time", Value=repr(time))
+            ET.SubElement(grid, "Topology", TopologyType="3DCoRectMesh",
+                          Dimensions=f"{nz + 1} {ny + 1} {nx + 1}")
+            geometry = ET.SubElement(grid, "Geometry", GeometryType="ORIGIN_DXDYDZ")
+            for name, values in (("Origin", (oz, oy, ox)), ("Spacing", (dz, dy, dx))):
+                item = ET.SubElement(geometry, "DataItem", Name=name, Dimensions="3",
+                                     NumberType="Float", Precision="8", Format="XML")
+                item.text = " ".join(repr(float(v)) for v in values)
+            for name, dtype in dtypes.items():
+                attribute = ET.SubElement(grid, "Attribute", Name=name,
+                                          AttributeType="Scalar", Center="Cell")
+                number_type = {"f": "Float", "i": "Int", "u": "UInt"}[dtype.kind]
+                if dtype.kind == "u" and dtype.itemsize == 1:
+                    number_type = "UChar"
+                item = ET.SubElement(attribute, "DataItem", Dimensions=f"{nz} {ny} {nx}",
+                                     NumberType=number_type, Precision=str(dtype.itemsize),
+                                     Format="HDF")
+                item.text = f"{self.path.name}:/fields/{label}/{name}"
+        ET.indent(root)
+        return '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+    # -- closing -----------------------------------------------------------
+    def close(self) -> None:
+        """Flush and close the HDF5 file; calling it again does nothing."""
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+            logger.info("closed %s", self.path)
+
+    def __enter__(self) -> RunWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def write_summary(out_dir: pathlib.Path, summary: dict) -> pathlib.Path:
+    """Write ``summary`` as ``<out_dir>/summary.json`` (indented; numpy scalars and
+    arrays, and paths, converted) atomically, and return the file's path."""
+    out_dir = pathlib.Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / "summary.json"
+    _atomic_write_text(path, json.dumps(summary, indent=2, default=_json_default) + "\n")
+    logger.info("wrote %s", path)
+    return path

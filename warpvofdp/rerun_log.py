@@ -1,0 +1,104 @@
+"""Rerun (.rrd) recording of a run: diagnostics, field slices, point clouds.
+
+Entities::
+
+    diagnostics/<name>   rr.Scalars, one time series per diagnostic
+    slices/<name>        rr.DepthImage, a colour-mapped 2-D scalar field
+    <entity>             rr.Points3D, particle clouds and interface point sets
+
+Every log call is stamped on two timelines: ``sim_time`` (simulated time,
+a duration in seconds) and ``step`` (the time-step counter, a sequence).
+Open the file with ``rerun <file>.rrd``.
+
+``rerun`` is imported in :class:`RerunLogger`'s ``__init__``, so importing
+this module (or running without .rrd output) never imports it.
+"""
+from __future__ import annotations
+
+import logging
+import pathlib
+from typing import Any
+
+import numpy as np
+
+logger = logging.getLogger(__name__)
+
+
+class RerunLogger:
+    """Rerun recording saved to a .rrd file; rerun is imported lazily in __init__ so that runs without .rrd output never import it.
+
+    The recording is a private ``rr.RecordingStream`` (no global recording, no
+    viewer spawned) whose sink is the file ``path``; the parent folder is
+    created if missing.  Usable as a context manager.
+    """
+
+    def __init__(self, path: pathlib.Path, application_id: str = "warpvofdp"):
+        import rerun as rr
+
+        self._rr = rr
+        self.path = pathlib.Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._rec = rr.RecordingStream(application_id)
+        self._rec.save(self.path)
+        self._closed = False
+        logger.info("recording to %s", self.path)
+
+    def _set_time(self, sim_time: float, step: int) -> None:
+        self._rec.set_time("sim_time", duration=float(sim_time))
+        self._rec.set_time("step", sequence=int(step))
+
+    def log_scalars(self, sim_time: float, step: int, values: dict[str, float]) -> None:
+        """Log each ``values[name]`` as ``diagnostics/<name>`` at ``sim_time`` [s], ``step``."""
+        self._set_time(sim_time, step)
+        for name, value in values.items():
+            self._rec.log(f"diagnostics/{name}", self._rr.Scalars(float(value)))
+
+    def log_slice(self, sim_time: float, step: int, name: str, image: np.ndarray,
+                  value_range: tuple[float, float] | None = None) -> None:
+        """Log a 2-D scalar field as ``slices/<name>``, colour-mapped (viridis).
+
+        ``image`` has shape (na, nb) and is indexed like a grid slice, e.g.
+        ``speed[:, :, k]`` indexed [i, j]: the first index runs to the right,
+        the second upwards.  ``value_range`` (lo, hi), in the field's units, fixes
+        the colour scale (pass it to keep colours comparable across steps); None
+        lets the viewer pick it from the data.  Logged as an ``rr.DepthImage``,
+        the archetype Rerun 0.41 shows colour-mapped with a value range; the
+        viewer labels hovered values as depths in metres, read them as the
+        field's units.
+        """
+        image = np.asarray(image)
+        if image.ndim != 2:
+            raise ValueError(f"slice {name!r} has shape {image.shape}, expected 2-D")
+        pixels = np.ascontiguousarray(image.T[::-1], dtype=np.float32)  # rows = b, top row = max b
+        self._set_time(sim_time, step)
+        self._rec.log(f"slices/{name}", self._rr.DepthImage(
+            pixels, meter=1.0, colormap="viridis",
+            depth_range=None if value_range is None else tuple(map(float, value_range))))
+
+    def log_points(self, sim_time: float, step: int, entity: str, positions: np.ndarray,
+                   radii: np.ndarray | float | None = None, colors: Any = None) -> None:
+        """Log ``positions`` [m], shape (n, 3), as ``rr.Points3D`` under ``entity``.
+
+        ``radii`` [m] is one value or shape (n,); ``colors`` is anything
+        ``rr.Points3D`` accepts (one RGB(A) colour, or shape (n, 3|4), uint8 or
+        float in [0, 1]).
+        """
+        positions = np.asarray(positions, dtype=np.float32)
+        if positions.ndim != 2 or positions.shape[1] != 3:
+            raise ValueError(f"points {entity!r} have shape {positions.shape}, expected (n, 3)")
+        self._set_time(sim_time, step)
+        self._rec.log(entity, self._rr.Points3D(positions, radii=radii, colors=colors))
+
+    def close(self) -> None:
+        """Flush the recording to the file and disconnect; calling it again does nothing."""
+        if not self._closed:
+            self._rec.flush()
+            self._rec.disconnect()
+            self._closed = True
+            logger.info("closed %s", self.path)
+
+    def __enter__(self) -> RerunLogger:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

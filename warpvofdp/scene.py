@@ -1,0 +1,283 @@
+"""The scene: plain data that says what is simulated, validated on construction.
+
+A scene holds no device arrays and knows nothing of Warp: it is what a case
+file builds and what the solver reads to decide which stages and arrays it
+needs.  All quantities are SI.  Every dataclass checks itself in
+``__post_init__`` and raises :class:`SceneError` naming the offending field.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+
+class SceneError(ValueError):
+    """An invalid scene value.  ``field`` is the dotted path of the culprit."""
+
+    def __init__(self, field_name: str, reason: str):
+        self.field = field_name
+        self.reason = reason
+        super().__init__(f"{field_name}: {reason}")
+
+
+def _positive(name: str, value: float) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise SceneError(name, f"must be a positive finite number (got {value!r})")
+
+
+def _finite_vector(name: str, value) -> tuple[float, float, float]:
+    try:
+        vec = tuple(float(x) for x in value)
+    except TypeError:
+        raise SceneError(name, f"must be a 3-vector (got {value!r})") from None
+    if len(vec) != 3 or not all(math.isfinite(x) for x in vec):
+        raise SceneError(name, f"must be a finite 3-vector (got {value!r})")
+    return vec
+
+
+@dataclass(frozen=True)
+class Domain:
+    """A box ``lengths`` [m] with ``cells`` cells, its low corner at ``origin`` [m]."""
+
+    lengths: tuple[float, float, float]
+    cells: tuple[int, int, int]
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        for a, (L, n) in enumerate(zip(self.lengths, self.cells)):
+            _positive(f"domain.lengths[{a}]", L)
+            if not isinstance(n, int) or n < 2:
+                raise SceneError(f"domain.cells[{a}]", f"must be an integer >= 2 (got {n!r})")
+        _finite_vector("domain.origin", self.origin)
+
+
+@dataclass(frozen=True)
+class Fluid:
+    """A Newtonian fluid: ``density`` [kg/m^3], dynamic ``viscosity`` [Pa s]."""
+
+    density: float
+    viscosity: float
+
+    def validate(self, prefix: str) -> None:
+        _positive(f"{prefix}.density", self.density)
+        _positive(f"{prefix}.viscosity", self.viscosity)
+
+    @property
+    def kinematic_viscosity(self) -> float:
+        """nu = mu / rho [m^2/s]."""
+        return self.viscosity / self.density
+
+
+BoundaryKind = Literal["wall", "free_slip", "inflow", "outflow"]
+
+
+@dataclass(frozen=True)
+class Boundary:
+    """Condition on one face of the box.
+
+    - ``wall``: no-slip, u = 0.
+    - ``free_slip``: zero normal velocity, zero tangential stress.
+    - ``inflow``: prescribed ``velocity`` [m/s] (normal and tangential parts).
+    - ``outflow``: prescribed ``pressure`` [Pa], zero-gradient velocity.
+    """
+
+    kind: BoundaryKind = "wall"
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    pressure: float = 0.0
+
+
+def Wall() -> Boundary:
+    return Boundary("wall")
+
+
+def FreeSlip() -> Boundary:
+    return Boundary("free_slip")
+
+
+def Inflow(velocity) -> Boundary:
+    return Boundary("inflow", velocity=tuple(velocity))
+
+
+def Outflow(pressure: float = 0.0) -> Boundary:
+    return Boundary("outflow", pressure=pressure)
+
+
+FACE_NAMES = ("x_lo", "x_hi", "y_lo", "y_hi", "z_lo", "z_hi")
+
+
+@dataclass(frozen=True)
+class Boundaries:
+    """One :class:`Boundary` per face of the box; walls unless stated."""
+
+    x_lo: Boundary = field(default_factory=Wall)
+    x_hi: Boundary = field(default_factory=Wall)
+    y_lo: Boundary = field(default_factory=Wall)
+    y_hi: Boundary = field(default_factory=Wall)
+    z_lo: Boundary = field(default_factory=Wall)
+    z_hi: Boundary = field(default_factory=Wall)
+
+    def __post_init__(self):
+        for side, name in enumerate(FACE_NAMES):
+            bc = self.by_side(side)
+            if bc.kind not in ("wall", "free_slip", "inflow", "outflow"):
+                raise SceneError(f"boundaries.{name}.kind", f"unknown kind {bc.kind!r}")
+            vel = _finite_vector(f"boundaries.{name}.velocity", bc.velocity)
+            if bc.kind == "inflow":
+                normal = vel[side // 2] * (1.0 if side % 2 == 0 else -1.0)
+                if normal <= 0.0:
+                    raise SceneError(f"boundaries.{name}.velocity",
+                                     f"inflow must point into the domain (normal component {vel[side // 2]!r})")
+            if not math.isfinite(bc.pressure):
+                raise SceneError(f"boundaries.{name}.pressure", "must be finite")
+
+    def by_side(self, side: int) -> Boundary:
+        """Boundary of side 0..5 = x_lo, x_hi, y_lo, y_hi, z_lo, z_hi."""
+        return getattr(self, FACE_NAMES[side])
+
+    @property
+    def has_pressure_outlet(self) -> bool:
+        """True when a face fixes the pressure (the Poisson problem is then regular)."""
+        return any(self.by_side(s).kind == "outflow" for s in range(6))
+
+
+@dataclass(frozen=True)
+class TimeControl:
+    """Time stepping.
+
+    ``dt`` fixes the step [s]; None makes it adaptive from the convective
+    limit ``cfl`` * min(dx_i/|u_i|) and, for explicit viscosity, the viscous
+    limit ``viscous_safety`` / (2 nu sum 1/dx_i^2), capped by ``dt_max``.
+    ``viscous`` picks explicit (the paper) or implicit (backward Euler, CG)
+    treatment of the viscous stress.  ``steady_tol`` [1/s], when set, ends
+    the run once ||u^{n+1}-u^n|| / (||u^{n+1}|| dt) falls below it.
+    """
+
+    end_time: float
+    dt: float | None = None
+    cfl: float = 0.5
+    dt_max: float = math.inf
+    dt_initial: float | None = None
+    viscous: Literal["explicit", "implicit"] = "explicit"
+    viscous_safety: float = 0.9
+    steady_tol: float | None = None
+
+    def __post_init__(self):
+        _positive("time.end_time", self.end_time)
+        if self.dt is not None:
+            _positive("time.dt", self.dt)
+        if self.dt_initial is not None:
+            _positive("time.dt_initial", self.dt_initial)
+        if not (0.0 < self.cfl <= 1.0):
+            raise SceneError("time.cfl", f"must lie in (0, 1] (got {self.cfl!r})")
+        if not (self.dt_max > 0):
+            raise SceneError("time.dt_max", f"must be positive (got {self.dt_max!r})")
+        if self.viscous not in ("explicit", "implicit"):
+            raise SceneError("time.viscous", f"must be 'explicit' or 'implicit' (got {self.viscous!r})")
+        if not (0.0 < self.viscous_safety <= 1.0):
+            raise SceneError("time.viscous_safety", f"must lie in (0, 1] (got {self.viscous_safety!r})")
+        if self.steady_tol is not None:
+            _positive("time.steady_tol", self.steady_tol)
+
+
+@dataclass(frozen=True)
+class Numerics:
+    """Solver settings: floating-point ``precision`` and linear-solver tolerances.
+
+    Tolerances are relative reductions of the residual 2-norm; ``*_max_iter``
+    caps the conjugate-gradient iterations of one solve.
+    """
+
+    precision: Literal["float32", "float64"] = "float32"
+    pressure_rtol: float = 1e-6
+    pressure_max_iter: int = 2000
+    viscous_rtol: float = 1e-6
+    viscous_max_iter: int = 500
+
+    def __post_init__(self):
+        if self.precision not in ("float32", "float64"):
+            raise SceneError("numerics.precision", f"must be 'float32' or 'float64' (got {self.precision!r})")
+        for name in ("pressure_rtol", "viscous_rtol"):
+            v = getattr(self, name)
+            if not (0.0 < v < 1.0):
+                raise SceneError(f"numerics.{name}", f"must lie in (0, 1) (got {v!r})")
+        for name in ("pressure_max_iter", "viscous_max_iter"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < 1:
+                raise SceneError(f"numerics.{name}", f"must be a positive integer (got {v!r})")
+
+
+@dataclass(frozen=True)
+class OutputControl:
+    """What is written and how often.
+
+    ``field_interval`` [s] between field snapshots (None: first and last
+    only); ``sync_interval`` steps between the host reads of the device
+    diagnostics (the only host syncs of the step loop).
+    """
+
+    field_interval: float | None = None
+    sync_interval: int = 20
+
+    def __post_init__(self):
+        if self.field_interval is not None:
+            _positive("output.field_interval", self.field_interval)
+        if not isinstance(self.sync_interval, int) or self.sync_interval < 1:
+            raise SceneError("output.sync_interval", f"must be a positive integer (got {self.sync_interval!r})")
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Everything one run needs to know.  ``gravity`` [m/s^2]."""
+
+    name: str
+    domain: Domain
+    liquid: Fluid
+    time: TimeControl
+    boundaries: Boundaries = field(default_factory=Boundaries)
+    gravity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    numerics: Numerics = field(default_factory=Numerics)
+    output: OutputControl = field(default_factory=OutputControl)
+
+    def __post_init__(self):
+        if not self.name or not self.name.replace("_", "").isalnum():
+            raise SceneError("name", f"must be a non-empty identifier (got {self.name!r})")
+        self.liquid.validate("liquid")
+        _finite_vector("gravity", self.gravity)
+        self._check_fixed_dt()
+
+    @property
+    def has_gravity(self) -> bool:
+        return any(g != 0.0 for g in self.gravity)
+
+    def spacing(self) -> tuple[float, float, float]:
+        return tuple(L / n for L, n in zip(self.domain.lengths, self.domain.cells))
+
+    def viscous_dt_limit(self) -> float:
+        """Explicit-diffusion stability limit 1 / (2 nu sum_i 1/dx_i^2) [s].
+
+        The 3-D form of the familiar dx^2/(4 nu) (2-D, square cells) bound of
+        the forward-Euler central-difference diffusion operator.
+        """
+        inv = sum(1.0 / d**2 for d in self.spacing())
+        return 1.0 / (2.0 * self.liquid.kinematic_viscosity * inv)
+
+    def _check_fixed_dt(self) -> None:
+        t = self.time
+        if t.dt is not None and t.viscous == "explicit":
+            limit = self.time.viscous_safety * self.viscous_dt_limit()
+            if t.dt > limit:
+                raise SceneError(
+                    "time.dt",
+                    f"{t.dt:.4g} s exceeds the explicit viscous limit {limit:.4g} s "
+                    f"(= {self.time.viscous_safety} / (2 nu sum 1/dx^2)); lower dt or use time.viscous='implicit'")
+        if t.dt is not None and t.dt > t.end_time:
+            raise SceneError("time.dt", f"{t.dt!r} s is longer than time.end_time {t.end_time!r} s")
+
+    def replace(self, **changes) -> "Scene":
+        """A copy with fields replaced (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)

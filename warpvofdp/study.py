@@ -1,0 +1,319 @@
+"""Resolution study: error against run time, with observed orders.
+
+:func:`run_study` runs one case at several resolutions (through
+``warpvofdp.run.run_case``, or any callable with its signature), then writes
+into ``out_dir``::
+
+    res<r>/             one run directory per resolution (owned by run_case)
+    study.csv           resolution, cells, steps, wall_time_s, <metrics...>
+    study_orders.json   {metric: {"pairwise": [p_1, ...], "fit": p}}
+    study.png           error vs wall time, error vs resolution (log-log)
+
+Observed order of an error metric ``e`` (any metric whose name ends in
+``_error``) between successive resolutions ``r_i < r_{i+1}``::
+
+    p_i = log(e_i / e_{i+1}) / log(r_{i+1} / r_i)
+
+and ``fit`` = minus the least-squares slope of ``log e`` against ``log r``
+over all resolutions (so ``e ~ C r^-2`` gives 2).  Pairs or points with a
+missing, non-finite or non-positive error give ``null`` (NaN in Python).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import math
+import os
+import pathlib
+import tempfile
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+logger = logging.getLogger(__name__)
+
+#: Leading columns of study.csv; metric columns follow, sorted by name.
+BASE_COLUMNS = ("resolution", "cells", "steps", "wall_time_s")
+ERROR_SUFFIX = "_error"
+
+
+def _atomic_write_text(path: pathlib.Path, text: str) -> None:
+    """Write ``text`` to ``path`` via a temporary file and ``os.replace``.
+
+    A crash mid-write never leaves a truncated file behind.
+    """
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", newline="") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        pathlib.Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _valid_error(e: Any) -> float | None:
+    """``e`` as float if it is a finite positive number, else ``None``."""
+    try:
+        x = float(e)
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) and x > 0.0 else None
+
+
+def observed_orders(
+    resolutions: Sequence[int], errors: Sequence[float | None]
+) -> dict[str, Any]:
+    """Observed convergence orders of one error metric.
+
+    Parameters
+    ----------
+    resolutions:
+        Strictly increasing resolutions ``r_i`` [cells per reference length],
+        length m.
+    errors:
+        The error at each resolution, length m; ``None``/NaN/<= 0 marks a
+        missing value.
+
+    Returns
+    -------
+    ``{"pairwise": [p_0, ..., p_{m-2}], "fit": p}`` with
+    ``p_i = log(e_i/e_{i+1}) / log(r_{i+1}/r_i)`` and ``p`` = minus the
+    least-squares slope of ``log e`` vs ``log r`` over the valid points;
+    NaN where undefined (fewer than two valid points for ``fit``).
+    """
+    if len(resolutions) != len(errors):
+        raise ValueError(
+            f"observed_orders: {len(resolutions)} resolutions but {len(errors)} errors"
+        )
+    e = [_valid_error(x) for x in errors]
+    r = [float(x) for x in resolutions]
+    pairwise = []
+    for i in range(len(r) - 1):
+        if e[i] is None or e[i + 1] is None:
+            pairwise.append(math.nan)
+        else:
+            pairwise.append(math.log(e[i] / e[i + 1]) / math.log(r[i + 1] / r[i]))
+    pts = [(math.log(ri), math.log(ei)) for ri, ei in zip(r, e) if ei is not None]
+    fit = math.nan
+    if len(pts) >= 2:
+        mx = sum(p[0] for p in pts) / len(pts)
+        my = sum(p[1] for p in pts) / len(pts)
+        sxx = sum((p[0] - mx) ** 2 for p in pts)
+        sxy = sum((p[0] - mx) * (p[1] - my) for p in pts)
+        fit = -sxy / sxx
+    return {"pairwise": pairwise, "fit": fit}
+
+
+def _json_safe(x: Any) -> Any:
+    """Replace NaN/inf by ``None`` (JSON has no NaN), recursively."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    return x
+
+
+def _csv_text(rows: list[dict[str, Any]], metric_names: list[str]) -> str:
+    """study.csv contents: one row per resolution; a missing metric is empty."""
+    import io
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow([*BASE_COLUMNS, *metric_names])
+    for row in rows:
+        metrics = row.get("metrics", {})
+        w.writerow(
+            [
+                row["resolution"],
+                row.get("cells", ""),
+                row.get("steps", ""),
+                repr(float(row["wall_time_s"])) if "wall_time_s" in row else "",
+                *(repr(float(metrics[m])) if m in metrics else "" for m in metric_names),
+            ]
+        )
+    return buf.getvalue()
+
+
+def _metric_names(rows: list[dict[str, Any]]) -> list[str]:
+    names: set[str] = set()
+    for row in rows:
+        names.update(row.get("metrics", {}).keys())
+    return sorted(names)
+
+
+def _plot(
+    path: pathlib.Path,
+    rows: list[dict[str, Any]],
+    orders: dict[str, dict[str, Any]],
+) -> bool:
+    """Write study.png; returns False (with a warning) without matplotlib."""
+    try:
+        # Figure + Agg canvas directly: no pyplot, no global backend switch.
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError:
+        logger.warning("matplotlib is not installed: %s not written", path)
+        return False
+
+    fig = Figure(figsize=(11.0, 4.6), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax_t, ax_r = fig.subplots(1, 2)
+    res = [row["resolution"] for row in rows]
+    for name, od in orders.items():
+        pts = [
+            (row["resolution"], float(row["wall_time_s"]), _valid_error(row["metrics"].get(name)))
+            for row in rows
+            if "wall_time_s" in row
+        ]
+        pts = [(r, t, e) for r, t, e in pts if e is not None and t > 0.0]
+        if not pts:
+            continue
+        fit = od["fit"]
+        label = f"{name} (order {fit:.2f} in r)" if math.isfinite(fit) else f"{name} (order n/a)"
+        (line,) = ax_t.loglog([p[1] for p in pts], [p[2] for p in pts], "o-", label=label)
+        for r, t, e in pts:
+            ax_t.annotate(
+                str(r), (t, e), textcoords="offset points", xytext=(4, 4), fontsize=8,
+                color=line.get_color(),
+            )
+        ax_r.loglog([p[0] for p in pts], [p[2] for p in pts], "o-", color=line.get_color(),
+                    label=label)
+    # Reference slope -2 through the geometric mean of the plotted errors.
+    plotted = [
+        (row["resolution"], _valid_error(row["metrics"].get(n)))
+        for row in rows
+        for n in orders
+    ]
+    plotted = [(r, e) for r, e in plotted if e is not None]
+    if plotted and len(set(res)) > 1:
+        lr = sum(math.log(r) for r, _ in plotted) / len(plotted)
+        le = sum(math.log(e) for _, e in plotted) / len(plotted)
+        r0, r1 = min(res), max(res)
+        ax_r.loglog(
+            [r0, r1],
+            [math.exp(le - 2.0 * (math.log(r0) - lr)), math.exp(le - 2.0 * (math.log(r1) - lr))],
+            "k--", lw=1.0, label="slope -2",
+        )
+    ax_t.set_xlabel("wall time [s]")
+    ax_t.set_ylabel("error")
+    ax_t.set_title("error vs run time")
+    ax_r.set_xlabel("resolution")
+    ax_r.set_ylabel("error")
+    ax_r.set_title("error vs resolution")
+    for ax in (ax_t, ax_r):
+        ax.grid(True, which="both", alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
+    case = rows[0].get("case", "?")
+    device = rows[0].get("device", "?")
+    precision = rows[0].get("precision")
+    fig.suptitle(f"{case} on {device}" + (f" ({precision})" if precision else ""))
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    try:
+        fig.savefig(tmp, dpi=120)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return True
+
+
+def run_study(
+    case_path: str,
+    resolutions: list[int],
+    out_dir: pathlib.Path,
+    *,
+    device: str = "auto",
+    overrides: dict[str, str] | None = None,
+    end_time: float | None = None,
+    rrd: bool = False,
+    run_case: Callable[..., Mapping[str, Any]] | None = None,
+) -> list[dict]:
+    """Run ``case_path`` at each resolution; tabulate and plot error vs time.
+
+    Parameters
+    ----------
+    case_path:
+        Case file, passed through to ``run_case``.
+    resolutions:
+        Distinct positive ints (run in increasing order, whatever the order
+        given).  Each is passed as the override ``resolution=str(r)``.
+    out_dir:
+        Study directory, created if needed; run ``r`` goes to
+        ``out_dir / f"res{r}"``.
+    device, end_time, rrd:
+        Passed through to ``run_case``.
+    overrides:
+        Case overrides (``key -> value`` strings) shared by all runs; not
+        modified.  A ``"resolution"`` key in it is replaced per run.
+    run_case:
+        ``run_case(case_path, overrides=..., out_dir=..., device=...,
+        end_time=..., rrd=...) -> summary`` with summary keys ``case``,
+        ``device``, ``precision``, ``cells`` (int), ``steps`` (int),
+        ``wall_time_s`` (float) and ``metrics`` (dict of float).  ``None``:
+        ``warpvofdp.run.run_case``, imported on first use.
+
+    Returns
+    -------
+    One dict per resolution, increasing: the run's summary plus
+    ``"resolution"`` (int).  Observed orders are in ``study_orders.json``
+    (also logged at INFO); see :func:`observed_orders`.
+
+    Files
+    -----
+    ``study.csv`` is rewritten (atomically) after every run, so an aborted
+    study leaves a valid table of the runs that finished; ``study_orders.json``
+    and ``study.png`` are written at the end.
+    """
+    res = [int(r) for r in resolutions]
+    if not res:
+        raise ValueError("run_study: no resolutions given")
+    if any(r <= 0 for r in res) or any(r != x for r, x in zip(res, resolutions)):
+        raise ValueError(f"run_study: resolutions must be positive integers, got {resolutions}")
+    if len(set(res)) != len(res):
+        raise ValueError(f"run_study: duplicate resolutions in {resolutions}")
+    res.sort()
+    if run_case is None:
+        from warpvofdp.run import run_case  # noqa: PLC0415 (lazy: optional module)
+
+    out_dir = pathlib.Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    base = dict(overrides or {})
+    rows: list[dict[str, Any]] = []
+    for r in res:
+        logger.info("study %s: resolution %d", case_path, r)
+        summary = run_case(
+            case_path,
+            overrides={**base, "resolution": str(r)},
+            out_dir=out_dir / f"res{r}",
+            device=device,
+            end_time=end_time,
+            rrd=rrd,
+        )
+        row = {**dict(summary), "resolution": r}
+        row["metrics"] = dict(summary.get("metrics", {}))
+        rows.append(row)
+        logger.info(
+            "resolution %d: %s cells, %s steps, %.3g s",
+            r, row.get("cells"), row.get("steps"), float(row.get("wall_time_s", math.nan)),
+        )
+        _atomic_write_text(out_dir / "study.csv", _csv_text(rows, _metric_names(rows)))
+
+    orders = {
+        name: observed_orders(res, [row["metrics"].get(name) for row in rows])
+        for name in _metric_names(rows)
+        if name.endswith(ERROR_SUFFIX)
+    }
+    for name, od in orders.items():
+        logger.info(
+            "observed order of %s: fit %.4g, pairwise %s",
+            name, od["fit"], ", ".join(f"{p:.4g}" for p in od["pairwise"]) or "-",
+        )
+    _atomic_write_text(
+        out_dir / "study_orders.json",
+        json.dumps(_json_safe(orders), indent=2, allow_nan=False) + "\n",
+    )
+    _plot(out_dir / "study.png", rows, orders)
+    return rows
