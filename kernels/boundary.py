@@ -29,7 +29,7 @@ from .common import BC_INFLOW, BC_OUTFLOW, BC_WALL, at, put, shift
 def velocity_ghost_kernel(real):
     vec3r = wp.types.vector(3, real)
 
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def fill_velocity_ghosts(a: wp.array3d(dtype=real), c: int, n: wp.vec3i,
                              bc_kind: wp.array(dtype=wp.int32), bc_velocity: wp.array(dtype=vec3r),
                              homogeneous: int):
@@ -95,7 +95,7 @@ def velocity_ghost_kernel(real):
 
 @functools.cache
 def pressure_ghost_kernel(real):
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def fill_pressure_ghosts(p: wp.array3d(dtype=real), n: wp.vec3i, bc_kind: wp.array(dtype=wp.int32),
                              bc_pressure: wp.array(dtype=real), homogeneous: int):
         """Launch dim (6, L, L), L >= max(n)."""
@@ -129,7 +129,7 @@ def pressure_ghost_kernel(real):
 
 @functools.cache
 def scalar_ghost_kernel(real):
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def fill_scalar_ghosts(a: wp.array3d(dtype=real), n: wp.vec3i):
         """Zero-gradient ghosts, edges and corners included (material properties).
 

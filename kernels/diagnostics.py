@@ -22,7 +22,7 @@ DIAGNOSTIC_NAMES = (
 
 @functools.cache
 def reduction_kernels(real):
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def box_sumsq_maxabs(a: wp.array3d(dtype=real), offset: wp.vec3i, length_k: int,
                          acc: wp.array(dtype=wp.float64), sum_slot: int, max_slot: int):
         """Sum of squares and max |a| over a box; one thread per (i, j) line (launch dim = box[0:2])."""
@@ -40,7 +40,7 @@ def reduction_kernels(real):
         if max_slot >= 0:
             wp.atomic_max(acc, max_slot, m)
 
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def max_divergence(u0: wp.array3d(dtype=real), u1: wp.array3d(dtype=real), u2: wp.array3d(dtype=real),
                        inv_dx: wp.types.vector(3, real), nk: int, acc: wp.array(dtype=wp.float64)):
         """max |div u| over interior cells; launch dim (nx, ny)."""
@@ -62,7 +62,7 @@ def reduction_kernels(real):
 def timestep_kernel(real):
     vec3d = wp.types.vector(3, wp.float64)
 
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def choose_timestep(acc: wp.array(dtype=wp.float64), inv_dx: vec3d, fixed_dt: wp.float64,
                         cfl: wp.float64, dt_viscous: wp.float64, dt_max: wp.float64, dt_first: wp.float64,
                         growth: wp.float64, end_time: wp.float64,
@@ -95,7 +95,7 @@ def timestep_kernel(real):
 def record_kernel(real):
     vec3d = wp.types.vector(3, wp.float64)
 
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def record_diagnostics(acc: wp.array(dtype=wp.float64), inv_dx: vec3d, dt_prev: wp.array(dtype=wp.float64),
                            time: wp.array(dtype=wp.float64), step: wp.array(dtype=wp.int32),
                            p_iter: wp.array(dtype=wp.int32), p_scalars: wp.array(dtype=real),

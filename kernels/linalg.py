@@ -17,24 +17,24 @@ RZ, THRESHOLD, ALPHA, BETA, PAP, RZ_NEW, RR, RR0 = range(8)
 
 @functools.cache
 def cg_kernels(real):
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def jacobi(r: wp.array3d(dtype=real), inv_diag: wp.array3d(dtype=real), offset: wp.vec3i,
                z: wp.array3d(dtype=real)):
-        t = wp.tid()
-        i = t[0] + offset[0]
-        j = t[1] + offset[1]
-        k = t[2] + offset[2]
+        ti, tj, tk = wp.tid()
+        i = ti + offset[0]
+        j = tj + offset[1]
+        k = tk + offset[2]
         z[i, j, k] = r[i, j, k] * inv_diag[i, j, k]
 
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def copy_box(src: wp.array3d(dtype=real), offset: wp.vec3i, dst: wp.array3d(dtype=real)):
-        t = wp.tid()
-        i = t[0] + offset[0]
-        j = t[1] + offset[1]
-        k = t[2] + offset[2]
+        ti, tj, tk = wp.tid()
+        i = ti + offset[0]
+        j = tj + offset[1]
+        k = tk + offset[2]
         dst[i, j, k] = src[i, j, k]
 
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def start(scalars: wp.array(dtype=real), rtol: real, max_iter: int,
               iteration: wp.array(dtype=wp.int32), active: wp.array(dtype=wp.int32)):
         """After rz = (r, z) and rr0 = (r, r) of the initial residual."""
@@ -47,20 +47,20 @@ def cg_kernels(real):
             go = 1
         active[0] = go
 
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def update_xr(x: wp.array3d(dtype=real), r: wp.array3d(dtype=real), p: wp.array3d(dtype=real),
                   Ap: wp.array3d(dtype=real), scalars: wp.array(dtype=real), offset: wp.vec3i):
-        t = wp.tid()
-        i = t[0] + offset[0]
-        j = t[1] + offset[1]
-        k = t[2] + offset[2]
+        ti, tj, tk = wp.tid()
+        i = ti + offset[0]
+        j = tj + offset[1]
+        k = tk + offset[2]
         alpha = real(0.0)
         if scalars[PAP] != real(0.0):
             alpha = scalars[RZ] / scalars[PAP]
         x[i, j, k] = x[i, j, k] + alpha * p[i, j, k]
         r[i, j, k] = r[i, j, k] - alpha * Ap[i, j, k]
 
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def next_direction_scalars(scalars: wp.array(dtype=real), max_iter: int,
                                iteration: wp.array(dtype=wp.int32), active: wp.array(dtype=wp.int32)):
         beta = real(0.0)
@@ -75,22 +75,22 @@ def cg_kernels(real):
             go = 1
         active[0] = go
 
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def update_p(p: wp.array3d(dtype=real), z: wp.array3d(dtype=real), scalars: wp.array(dtype=real),
                  offset: wp.vec3i):
-        t = wp.tid()
-        i = t[0] + offset[0]
-        j = t[1] + offset[1]
-        k = t[2] + offset[2]
+        ti, tj, tk = wp.tid()
+        i = ti + offset[0]
+        j = tj + offset[1]
+        k = tk + offset[2]
         p[i, j, k] = z[i, j, k] + scalars[BETA] * p[i, j, k]
 
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def box_mean_remove(r: wp.array3d(dtype=real), total: wp.array(dtype=real), count: real, offset: wp.vec3i):
         """r -= mean(r) over the box: makes a pure-Neumann problem consistent."""
-        t = wp.tid()
-        i = t[0] + offset[0]
-        j = t[1] + offset[1]
-        k = t[2] + offset[2]
+        ti, tj, tk = wp.tid()
+        i = ti + offset[0]
+        j = tj + offset[1]
+        k = tk + offset[2]
         r[i, j, k] = r[i, j, k] - total[0] / count
 
     return jacobi, copy_box, start, update_xr, next_direction_scalars, update_p, box_mean_remove

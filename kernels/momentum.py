@@ -148,13 +148,13 @@ def predictor_kernel(real, c: int, implicit_viscous: bool, liquid_fraction: bool
     a1 = (c + 1) % 3
     a2 = (c + 2) % 3
 
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def momentum_predictor(u0: wp.array3d(dtype=real), u1: wp.array3d(dtype=real), u2: wp.array3d(dtype=real),
                            p: wp.array3d(dtype=real), rho: wp.array3d(dtype=real), mu: wp.array3d(dtype=real),
                            gravity: real, dt_arr: wp.array(dtype=real), n: wp.vec3i, inv_dx: vec3r,
                            offset: wp.vec3i, out: wp.array3d(dtype=real)):
-        t = wp.tid()
-        I = wp.vec3i(t[0], t[1], t[2]) + offset
+        ti, tj, tk = wp.tid()
+        I = wp.vec3i(ti, tj, tk) + offset
         # the arrays of the three components, seen from component c
         uc = u0
         ua = u1
@@ -203,26 +203,26 @@ def helmholtz_kernels(real, c: int):
         return (laplacian_part(x, rho, mu, I, c, inv_dx) + laplacian_part(x, rho, mu, I, a1, inv_dx)
                 + laplacian_part(x, rho, mu, I, a2, inv_dx))
 
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def helmholtz_apply(x: wp.array3d(dtype=real), rho: wp.array3d(dtype=real), mu: wp.array3d(dtype=real),
                         dt_arr: wp.array(dtype=real), inv_dx: vec3r, offset: wp.vec3i, y: wp.array3d(dtype=real)):
-        t = wp.tid()
-        I = wp.vec3i(t[0], t[1], t[2]) + offset
+        ti, tj, tk = wp.tid()
+        I = wp.vec3i(ti, tj, tk) + offset
         put(y, I, face_density(rho, I) / dt_arr[0] * at(x, I) - lap(x, rho, mu, I, inv_dx))
 
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def helmholtz_residual0(x: wp.array3d(dtype=real), rho: wp.array3d(dtype=real), mu: wp.array3d(dtype=real),
                             inv_dx: vec3r, offset: wp.vec3i, r: wp.array3d(dtype=real)):
-        t = wp.tid()
-        I = wp.vec3i(t[0], t[1], t[2]) + offset
+        ti, tj, tk = wp.tid()
+        I = wp.vec3i(ti, tj, tk) + offset
         put(r, I, lap(x, rho, mu, I, inv_dx))
 
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def helmholtz_inv_diagonal(rho: wp.array3d(dtype=real), mu: wp.array3d(dtype=real),
                                dt_arr: wp.array(dtype=real), inv_dx: vec3r, offset: wp.vec3i,
                                inv_diag: wp.array3d(dtype=real)):
-        t = wp.tid()
-        I = wp.vec3i(t[0], t[1], t[2]) + offset
+        ti, tj, tk = wp.tid()
+        I = wp.vec3i(ti, tj, tk) + offset
         # the stencil's weights, read off by applying -L to a unit spike is
         # costlier than summing them: the harmonic mu is recomputed instead
         mu_sum_c = (at(mu, I) + at(mu, shift(I, c, -1))) * inv_dx[c] * inv_dx[c]
@@ -239,12 +239,12 @@ def correction_kernel(real, c: int):
     vec3r = wp.types.vector(3, real)
     _, _, _, _, face_density = stencils(real, c)
 
-    @wp.kernel(module="unique")
+    @wp.kernel(enable_backward=False, module="unique")
     def velocity_correction(u_star: wp.array3d(dtype=real), phi: wp.array3d(dtype=real),
                             rho: wp.array3d(dtype=real), dt_arr: wp.array(dtype=real), inv_dx: vec3r,
                             offset: wp.vec3i, u: wp.array3d(dtype=real), change: wp.array3d(dtype=real)):
-        t = wp.tid()
-        I = wp.vec3i(t[0], t[1], t[2]) + offset
+        ti, tj, tk = wp.tid()
+        I = wp.vec3i(ti, tj, tk) + offset
         grad = (at(phi, I) - at(phi, shift(I, c, -1))) * inv_dx[c]
         new = at(u_star, I) - dt_arr[0] * grad / face_density(rho, I)
         put(change, I, new - at(u, I))

@@ -25,7 +25,7 @@ from .kernels.boundary import pressure_ghost_kernel, scalar_ghost_kernel, veloci
 from .kernels.common import BC_CODES
 from .kernels.momentum import correction_kernel, helmholtz_kernels, predictor_kernel
 from .kernels.pressure import poisson_kernels
-from .linear import ConjugateGradient, JacobiPreconditioner
+from .linear import ConjugateGradient, JacobiPreconditioner, SlabJacobiPreconditioner
 from .scene import Scene
 
 logger = logging.getLogger(__name__)
@@ -115,16 +115,22 @@ class HelmholtzOperator:
                   device=self.device)
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def _add_box_f32(src: wp.array3d(dtype=wp.float32), offset: wp.vec3i, dst: wp.array3d(dtype=wp.float32)):
-    t = wp.tid()
-    dst[t[0] + offset[0], t[1] + offset[1], t[2] + offset[2]] += src[t[0] + offset[0], t[1] + offset[1], t[2] + offset[2]]
+    ti, tj, tk = wp.tid()
+    i = ti + offset[0]
+    j = tj + offset[1]
+    k = tk + offset[2]
+    dst[i, j, k] = dst[i, j, k] + src[i, j, k]
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def _add_box_f64(src: wp.array3d(dtype=wp.float64), offset: wp.vec3i, dst: wp.array3d(dtype=wp.float64)):
-    t = wp.tid()
-    dst[t[0] + offset[0], t[1] + offset[1], t[2] + offset[2]] += src[t[0] + offset[0], t[1] + offset[1], t[2] + offset[2]]
+    ti, tj, tk = wp.tid()
+    i = ti + offset[0]
+    j = tj + offset[1]
+    k = tk + offset[2]
+    dst[i, j, k] = dst[i, j, k] + src[i, j, k]
 
 
 class FlowStage:
@@ -158,10 +164,14 @@ class FlowStage:
 
         num = scene.numerics
         self.poisson = PoissonOperator(grid, self.bc, self.rho, real, device)
-        self.pressure_pre = JacobiPreconditioner(self.poisson, real, device)
+        singular = not scene.boundaries.has_pressure_outlet
+        if num.pressure_preconditioner == "slab":
+            axis = int(max(range(3), key=lambda a: scene.domain.lengths[a]))
+            self.pressure_pre = SlabJacobiPreconditioner(self.poisson, real, device, axis, self.bc.kind, singular)
+        else:
+            self.pressure_pre = JacobiPreconditioner(self.poisson, real, device)
         self.pressure_cg = ConjugateGradient(self.poisson, self.pressure_pre, real, device,
-                                             num.pressure_rtol, num.pressure_max_iter,
-                                             singular=not scene.boundaries.has_pressure_outlet)
+                                             num.pressure_rtol, num.pressure_max_iter, singular=singular)
         self.viscous_cg = []
         self._delta = []
         if self.implicit_viscous:

@@ -112,3 +112,47 @@ class ConjugateGradient:
         rr0 = float(s[7])
         rel = (float(s[6]) / rr0) ** 0.5 if rr0 > 0 else 0.0
         return int(self.iteration.numpy()[0]), rel
+
+
+class SlabJacobiPreconditioner(JacobiPreconditioner):
+    """Jacobi plus an exact solve on the slab averages along the domain's longest axis.
+
+    M^-1 = D^-1 + P (P^T A P)^-1 P^T, an additive two-level preconditioner
+    whose coarse space is the vectors constant on each slab normal to
+    ``axis``.  The smallest eigenvalues of the Poisson operator in a long
+    duct or tall column belong to modes that vary only along that axis
+    (lambda ~ (pi/L)^2 against ~12/dx^2 at the top), which Jacobi-PCG needs
+    O(L/dx) iterations to resolve; the coarse solve removes them exactly.
+    Only for the cell-centred Poisson operator (:class:`warpvofdp.flow.PoissonOperator`).
+    """
+
+    def __init__(self, operator, dtype, device, axis: int, bc_kind, singular: bool):
+        super().__init__(operator, dtype, device)
+        from .kernels.pressure import slab_kernels
+
+        self.axis = axis
+        self.m = operator.box[axis]
+        self.bc_kind = bc_kind
+        self.singular = int(singular)
+        self._diag = wp.zeros(self.m, dtype=wp.float64, device=device)
+        self._upper = wp.zeros(self.m, dtype=wp.float64, device=device)
+        self._work = wp.zeros(self.m, dtype=wp.float64, device=device)
+        self._coarse = wp.zeros(self.m, dtype=wp.float64, device=device)
+        self._assemble, self._restrict, self._solve, self._apply = slab_kernels(dtype, axis)
+
+    def setup(self) -> None:
+        super().setup()
+        op = self.operator
+        self._diag.zero_()
+        self._upper.zero_()
+        wp.launch(self._assemble, dim=op.box,
+                  inputs=[op.rho, op.inv_dx, wp.vec3i(*op.box), self.bc_kind, self._diag, self._upper],
+                  device=self.device)
+
+    def apply(self, r, z) -> None:
+        op, dev = self.operator, self.device
+        self._coarse.zero_()
+        wp.launch(self._restrict, dim=op.box, inputs=[r, self._coarse], device=dev)
+        wp.launch(self._solve, dim=1, inputs=[self._diag, self._upper, self.m, self.singular, self._work,
+                                              self._coarse], device=dev)
+        wp.launch(self._apply, dim=op.box, inputs=[r, self.inv_diag, self._coarse, z], device=dev)

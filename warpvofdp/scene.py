@@ -186,10 +186,14 @@ class Numerics:
     """Solver settings: floating-point ``precision`` and linear-solver tolerances.
 
     Tolerances are relative reductions of the residual 2-norm; ``*_max_iter``
-    caps the conjugate-gradient iterations of one solve.
+    caps the conjugate-gradient iterations of one solve.  The pressure
+    preconditioner is ``jacobi`` or ``slab`` (Jacobi plus an exact coarse
+    solve on the slab averages along the longest axis, see
+    :class:`warpvofdp.linear.SlabJacobiPreconditioner`).
     """
 
     precision: Literal["float32", "float64"] = "float32"
+    pressure_preconditioner: Literal["jacobi", "slab"] = "slab"
     pressure_rtol: float = 1e-6
     pressure_max_iter: int = 2000
     viscous_rtol: float = 1e-6
@@ -198,6 +202,9 @@ class Numerics:
     def __post_init__(self):
         if self.precision not in ("float32", "float64"):
             raise SceneError("numerics.precision", f"must be 'float32' or 'float64' (got {self.precision!r})")
+        if self.pressure_preconditioner not in ("jacobi", "slab"):
+            raise SceneError("numerics.pressure_preconditioner",
+                             f"must be 'jacobi' or 'slab' (got {self.pressure_preconditioner!r})")
         for name in ("pressure_rtol", "viscous_rtol"):
             v = getattr(self, name)
             if not (0.0 < v < 1.0):

@@ -1,0 +1,133 @@
+"""Command line: ``python -m warpvofdp CASE.py [options]`` and ``python -m warpvofdp study ...``.
+
+The CLI owns the terminal: library modules log, this module prints.  Input
+errors (bad parameter, invalid scene) print one line and exit with code 2.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import pathlib
+import sys
+
+EXIT_INPUT = 2
+
+DESCRIPTION = """\
+warpvofdp: DNS of gas-liquid-solid flows (VOF + discrete particles) on NVIDIA Warp.
+
+  python -m warpvofdp CASE.py [options]                 run a case
+  python -m warpvofdp CASE.py --params                  list its parameters
+  python -m warpvofdp study CASE.py --resolutions 10 20 40   error against run time
+
+Output goes to --out (default out/<case>): <case>.h5 (fields, diagnostics),
+<case>.xdmf (open in ParaView), <case>.rrd (Rerun), summary.json.
+Exit codes: 0 success, 2 bad input, 1 failure of the run.
+"""
+
+
+def _common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("case", help="case file, e.g. cases/duct_flow.py")
+    parser.add_argument("--device", default="auto",
+                        help="auto (CUDA when present, else CPU), cpu, cuda or cuda:N  [auto]")
+    parser.add_argument("--out", type=pathlib.Path, default=None, help="output folder  [out/<case>]")
+    parser.add_argument("--end-time", type=float, default=None, metavar="T", help="simulated end time [s]")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                        help="override a case parameter (repeatable); see --params")
+    parser.add_argument("--no-rrd", action="store_true", help="write no Rerun .rrd file")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar, warnings only")
+
+
+def make_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m warpvofdp", description=DESCRIPTION,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    _common(parser)
+    parser.add_argument("--params", action="store_true", help="list the case's parameters and exit")
+    return parser
+
+
+def make_study_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m warpvofdp study",
+                                     description="Run a case at several resolutions; write study.csv and study.png "
+                                                 "(each error metric against wall time, with the observed order).")
+    _common(parser)
+    parser.add_argument("--resolutions", type=int, nargs="+", required=True, metavar="N",
+                        help="values of the case's `resolution` parameter")
+    return parser
+
+
+def _setup_logging(quiet: bool) -> None:
+    logging.basicConfig(level=logging.WARNING if quiet else logging.INFO,
+                        format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    import warp as wp
+
+    # Warp's own start-up and module-load lines go through its log level (1.19:
+    # config.log_level, a logging level); keep them out unless debugging
+    if hasattr(wp.config, "log_level"):
+        wp.config.log_level = logging.WARNING
+    else:  # older Warp
+        wp.config.quiet = True
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "study":
+        return _study(make_study_parser().parse_args(argv[1:]))
+    return _run(make_parser().parse_args(argv))
+
+
+def _input_error(message: str) -> int:
+    print(f"error: {message}", file=sys.stderr)
+    return EXIT_INPUT
+
+
+def _run(args) -> int:
+    from .params import ParameterError, describe, parse_assignments
+    from .run import InputError, build_scene, load_case, run_case
+
+    try:
+        overrides = parse_assignments(args.set)
+        case = load_case(args.case)
+        if args.params:
+            print(describe(case.PARAMETERS))
+            return 0
+        scene, _ = build_scene(case, overrides, args.end_time)  # validate before any output or import cost
+    except (InputError, ParameterError) as exc:
+        return _input_error(str(exc))
+    _setup_logging(args.quiet)
+    progress = None
+    if not args.quiet:
+        from .progress import ProgressLine
+
+        progress = ProgressLine(scene.time.end_time)
+    try:
+        summary = run_case(args.case, overrides, args.out, args.device, args.end_time, rrd=not args.no_rrd,
+                           progress=progress)
+    except InputError as exc:
+        return _input_error(str(exc))
+    finally:
+        if progress is not None:
+            progress.close()
+    if not args.quiet:
+        print(json.dumps({k: summary[k] for k in ("case", "device", "steps", "wall_time_s", "metrics")}, indent=2))
+    return 0
+
+
+def _study(args) -> int:
+    from .params import ParameterError, parse_assignments
+    from .run import InputError, build_scene, load_case
+    from .study import run_study
+
+    try:
+        overrides = parse_assignments(args.set)
+        case = load_case(args.case)
+        for r in args.resolutions:
+            build_scene(case, {**overrides, "resolution": str(r)}, args.end_time)
+    except (InputError, ParameterError) as exc:
+        return _input_error(str(exc))
+    _setup_logging(args.quiet)
+    out = args.out or pathlib.Path("out") / f"study_{pathlib.Path(args.case).stem}"
+    run_study(args.case, args.resolutions, out, device=args.device, overrides=overrides,
+              end_time=args.end_time, rrd=not args.no_rrd)
+    print(f"study written to {out}/study.csv and {out}/study.png")
+    return 0

@@ -1,0 +1,156 @@
+"""Run one case file: parameters -> scene -> simulation -> output -> summary.
+
+A case file is a small Python module with
+
+- ``PARAMETERS``: a tuple of :class:`warpvofdp.params.Param`;
+- ``build(p) -> Scene``: the scene for the parameter values ``p`` (a namespace);
+- optionally ``metrics(sim, p) -> dict[str, float]``: verification metrics
+  computed from the final state, written to ``summary.json``;
+- optionally ``slice_field(sim) -> (name, 2-D array)`` for the Rerun view.
+
+Every input error (unknown parameter, bad value, invalid scene) is raised as
+:class:`InputError` *before* any output is written.
+"""
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import json
+import logging
+import math
+import pathlib
+import sys
+import types
+
+import numpy as np
+import warp as wp
+
+from . import __version__
+from .params import ParameterError, resolve
+from .scene import Scene, SceneError
+from .solver import Simulation, resolve_device
+from .kernels.diagnostics import DIAGNOSTIC_NAMES
+
+logger = logging.getLogger(__name__)
+
+
+class InputError(ValueError):
+    """A user input problem: the CLI prints it on one line and exits with code 2."""
+
+
+def load_case(path: str | pathlib.Path) -> types.ModuleType:
+    """Import a case file by path."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise InputError(f"case: no such file {str(path)!r}")
+    spec = importlib.util.spec_from_file_location(f"warpvofdp_case_{path.stem}", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    for name in ("PARAMETERS", "build"):
+        if not hasattr(module, name):
+            raise InputError(f"case: {path.name} defines no {name}")
+    return module
+
+
+def build_scene(case: types.ModuleType, overrides: dict[str, str], end_time: float | None = None):
+    """(scene, parameter namespace), or InputError naming the bad field."""
+    try:
+        p = resolve(case.PARAMETERS, overrides)
+        scene = case.build(p)
+        if end_time is not None:
+            if not (end_time > 0 and math.isfinite(end_time)):
+                raise InputError(f"--end-time: must be a positive number of seconds (got {end_time!r})")
+            scene = scene.replace(time=dataclasses.replace(scene.time, end_time=end_time))
+    except (ParameterError, SceneError) as exc:
+        raise InputError(str(exc)) from None
+    if not isinstance(scene, Scene):
+        raise InputError(f"case: build() returned {type(scene).__name__}, not a Scene")
+    return scene, p
+
+
+def _json_default(o):
+    if isinstance(o, float) and not math.isfinite(o):
+        return str(o)
+    return str(o)
+
+
+def run_case(case_path: str, overrides: dict[str, str] | None = None, out_dir: pathlib.Path | str | None = None,
+             device: str = "auto", end_time: float | None = None, rrd: bool = True,
+             progress=None) -> dict:
+    """Run a case and return its summary (also written to ``out_dir/summary.json``)."""
+    from .output import RunWriter, write_summary
+
+    case = load_case(case_path)
+    scene, p = build_scene(case, dict(overrides or {}), end_time)
+    try:
+        device = resolve_device(device)
+    except ValueError as exc:
+        raise InputError(f"--device: {exc}") from None
+    out_dir = pathlib.Path(out_dir) if out_dir is not None else pathlib.Path("out") / scene.name
+    logger.info("case %s on %s (%s), %d x %d x %d cells", scene.name, device, scene.numerics.precision,
+                *scene.domain.cells)
+
+    sim = Simulation(scene, device)
+    attrs = {"scene": json.dumps(scene.to_dict(), default=_json_default), "device": device,
+             "precision": scene.numerics.precision, "warpvofdp_version": __version__,
+             "parameters": json.dumps(vars(p), default=_json_default)}
+    writer = RunWriter(out_dir, scene.name, sim.grid, attrs, list(DIAGNOSTIC_NAMES))
+    rerun = None
+    if rrd:
+        from .rerun_log import RerunLogger
+        rerun = RerunLogger(out_dir / f"{scene.name}.rrd", application_id=f"warpvofdp/{scene.name}")
+
+    def on_sync(status, rows):
+        writer.append_diagnostics(rows)
+        if rerun is not None:
+            rerun.log_scalars(status.time, status.step, {k: float(v) for k, v in status.last_row.items()
+                                                         if k not in ("step", "time")})
+        if progress is not None:
+            progress(status)
+
+    def on_output(status):
+        fields = sim.fields()
+        writer.write_fields(status.time, status.step, fields)
+        if rerun is not None:
+            name, image = _slice(case, sim, fields)
+            rerun.log_slice(status.time, status.step, name, image)
+
+    status = None
+    try:
+        status = sim.run(on_sync=on_sync, on_output=on_output)
+    finally:
+        writer.close()
+        if rerun is not None:
+            rerun.close()
+    metrics = {k: float(v) for k, v in (case.metrics(sim, p) if hasattr(case, "metrics") else {}).items()}
+    cells = sim.grid.num_cells
+    summary = {
+        "case": scene.name, "device": device, "precision": scene.numerics.precision,
+        "grid": list(scene.domain.cells), "cells": cells, "steps": status.step,
+        "end_time": status.time, "steady": status.steady, "wall_time_s": status.wall_time_s,
+        "cell_steps_per_s": cells * status.step / status.wall_time_s if status.wall_time_s > 0 else None,
+        "mean_pressure_iterations": _mean_column(writer, "pressure_iterations"),
+        "viscous": scene.time.viscous, "parameters": vars(p), "metrics": metrics,
+        "warp_version": wp.config.version, "warpvofdp_version": __version__,
+    }
+    write_summary(out_dir, summary)
+    logger.info("done: %d steps, t = %.4g s, %.1f s wall; metrics %s", status.step, status.time,
+                status.wall_time_s, metrics)
+    return summary
+
+
+def _mean_column(writer, name: str) -> float | None:
+    import h5py
+
+    with h5py.File(writer.path, "r") as f:
+        data = f["diagnostics"][name][()]
+    return float(np.mean(data)) if data.size else None
+
+
+def _slice(case, sim, fields) -> tuple[str, np.ndarray]:
+    """The case's Rerun slice, else |u| on the mid-plane normal to y."""
+    if hasattr(case, "slice_field"):
+        return case.slice_field(sim, fields)
+    speed = np.sqrt(fields["velocity_x"] ** 2 + fields["velocity_y"] ** 2 + fields["velocity_z"] ** 2)
+    return "speed_xz_mid", speed[:, speed.shape[1] // 2, :]

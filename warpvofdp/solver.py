@@ -1,0 +1,211 @@
+"""The time loop: stages assembled from the scene, stepped on one device.
+
+A step, in the paper's order, is::
+
+    choose dt (device) -> [interface stage] -> [particle stage] -> flow stage -> reductions, diagnostics row
+
+Only the flow stage exists so far; the VOF and particle stages plug in as
+objects with ``name``, ``step()`` and ``fields()`` run before the flow stage
+(they write ``flow.rho``, ``flow.mu`` and the coupling terms, then call
+``flow.properties_changed()``).  The step touches no host memory, so on
+CUDA it is captured once in a graph and replayed; the host reads the
+diagnostics buffer every ``sync_interval`` steps, and only then.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time as wallclock
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import warp as wp
+
+from .flow import FlowStage
+from .grid import Grid
+from .kernels.diagnostics import (ACC_CHANGE2, ACC_MAXU0, ACC_SPEED2, DIAGNOSTIC_NAMES, NUM_ACC,
+                                  record_kernel, reduction_kernels, timestep_kernel)
+from .scene import Scene
+
+logger = logging.getLogger(__name__)
+
+DT_GROWTH = 1.05  # largest ratio of consecutive adaptive steps
+
+
+class SimulationDiverged(RuntimeError):
+    """A non-finite value appeared in the diagnostics."""
+
+
+@dataclass
+class RunStatus:
+    """What the host knows after a sync."""
+
+    time: float = 0.0
+    step: int = 0
+    dt: float = 0.0
+    change_rate: float = math.inf
+    pressure_iterations: int = 0
+    steady: bool = False
+    wall_time_s: float = 0.0
+    last_row: dict = field(default_factory=dict)
+
+
+def resolve_device(name: str) -> str:
+    """``auto`` -> the first CUDA device if there is one, else ``cpu``."""
+    if name == "auto":
+        return "cuda:0" if wp.is_cuda_available() else "cpu"
+    if name.startswith("cuda") and not wp.is_cuda_available():
+        raise ValueError(f"device {name!r} requested but no CUDA device is available")
+    return name
+
+
+class Simulation:
+    """Stages, device clock and diagnostics of one run of ``scene``."""
+
+    def __init__(self, scene: Scene, device: str = "cpu"):
+        self.scene = scene
+        self.device = device
+        self.real = wp.float32 if scene.numerics.precision == "float32" else wp.float64
+        self.grid = Grid(cells=scene.domain.cells, lengths=scene.domain.lengths, origin=scene.domain.origin)
+        dev = device
+        with wp.ScopedDevice(dev):
+            self.dt = wp.zeros(1, dtype=self.real)
+            self.dt_prev = wp.zeros(1, dtype=wp.float64)
+            self.time = wp.zeros(1, dtype=wp.float64)
+            self.step_count = wp.zeros(1, dtype=wp.int32)
+            self.acc = wp.zeros(NUM_ACC, dtype=wp.float64)
+            self.rows = wp.zeros((scene.output.sync_interval, len(DIAGNOSTIC_NAMES)), dtype=wp.float64)
+            self.row = wp.zeros(1, dtype=wp.int32)
+            self._no_iterations = wp.zeros(1, dtype=wp.int32)
+            self.flow = FlowStage(scene, self.grid, self.real, dev, self.dt)
+        self.stages = [self.flow]
+        self._sumsq, self._maxdiv = reduction_kernels(self.real)
+        self._choose_dt = timestep_kernel(self.real)
+        self._record = record_kernel(self.real)
+        t = scene.time
+        self._fixed_dt = float(t.dt) if t.dt is not None else 0.0
+        self._dt_viscous = t.viscous_safety * scene.viscous_dt_limit() if t.viscous == "explicit" else math.inf
+        # first step: the CFL limit of the boundary velocities, or a fallback for a quiescent start
+        moving = any(any(v != 0.0 for v in scene.boundaries.by_side(s).velocity) for s in range(6))
+        fallback = math.inf if moving else min(t.dt_max, 0.01 * t.end_time, scene.viscous_dt_limit())
+        self._dt_first = t.dt_initial if t.dt_initial is not None else fallback
+        self._inv_dx64 = wp.types.vector(3, wp.float64)(*[1.0 / d for d in self.grid.spacing])
+        self._graph = None
+        self.status = RunStatus()
+
+    # ---- one step, device only --------------------------------------------------------------
+    def _reduce_box(self, a, offset, box, sum_slot, max_slot) -> None:
+        wp.launch(self._sumsq, dim=(box[0], box[1]),
+                  inputs=[a, wp.vec3i(*offset), box[2], self.acc, sum_slot, max_slot], device=self.device)
+
+    def _step(self) -> None:
+        flow, grid = self.flow, self.grid
+        self.acc.zero_()
+        for c in range(3):  # velocity maxima over all real faces, for the CFL limit
+            ext = list(grid.cells)
+            ext[c] += 1
+            self._reduce_box(flow.u[c], (1, 1, 1), ext, -1, ACC_MAXU0 + c)
+        t = self.scene.time
+        wp.launch(self._choose_dt, dim=1,
+                  inputs=[self.acc, self._inv_dx64, self._fixed_dt, t.cfl, self._dt_viscous, t.dt_max,
+                          self._dt_first, DT_GROWTH, t.end_time, self.time, self.dt, self.dt_prev],
+                  device=self.device)
+        for stage in self.stages:
+            stage.step()
+        for c in range(3):
+            offset, box = flow.boxes[c]
+            self._reduce_box(flow.u_star[c], offset, box, ACC_CHANGE2, -1)  # u_star now holds u^{n+1}-u^n
+            self._reduce_box(flow.u[c], offset, box, ACC_SPEED2, -1)
+        wp.launch(self._maxdiv, dim=grid.cells[:2],
+                  inputs=[flow.u[0], flow.u[1], flow.u[2], flow.inv_dx, grid.cells[2], self.acc], device=self.device)
+        vit = [cg.iteration for cg in flow.viscous_cg] or [self._no_iterations] * 3
+        wp.launch(self._record, dim=1,
+                  inputs=[self.acc, self._inv_dx64, self.dt_prev, self.time, self.step_count,
+                          flow.pressure_cg.iteration, flow.pressure_cg.scalars, vit[0], vit[1], vit[2],
+                          float(grid.num_cells), self.row, self.rows], device=self.device)
+
+    def _capture(self) -> None:
+        """Capture one step in a CUDA graph (falls back to eager launches if that fails)."""
+        if not wp.get_device(self.device).is_cuda:
+            return
+        try:
+            with wp.ScopedCapture(device=self.device, force_module_load=True) as capture:
+                self._step()
+            self._graph = capture.graph
+            logger.info("step captured in a CUDA graph")
+        except Exception as exc:  # noqa: BLE001 - any capture failure: run eagerly, say why
+            logger.warning("CUDA graph capture failed (%s); launching kernels eagerly", exc)
+            self._graph = None
+
+    def advance(self, steps: int) -> None:
+        """Run ``steps`` steps without touching the host."""
+        with wp.ScopedDevice(self.device):
+            for _ in range(steps):
+                if self._graph is not None:
+                    wp.capture_launch(self._graph)
+                else:
+                    self._step()
+
+    def read_diagnostics(self) -> np.ndarray:
+        """Rows written since the last read, shape (n, len(DIAGNOSTIC_NAMES)); resets the buffer (a host sync)."""
+        n = int(self.row.numpy()[0])
+        rows = self.rows.numpy()[:n].copy()
+        self.row.zero_()
+        return rows
+
+    # ---- the loop ---------------------------------------------------------------------------
+    def run(self, on_sync: Callable[[RunStatus, np.ndarray], None] | None = None,
+            on_output: Callable[[RunStatus], None] | None = None) -> RunStatus:
+        """Step to ``end_time`` (or steady state); ``on_sync`` gets every batch of diagnostics
+        rows, ``on_output`` is called at field-output times (and at the end)."""
+        scene = self.scene
+        end = scene.time.end_time
+        interval = scene.output.sync_interval
+        field_dt = scene.output.field_interval
+        next_output = field_dt if field_dt else math.inf
+        status = self.status
+        start = wallclock.perf_counter()
+        if on_output:
+            on_output(status)
+        self._capture()
+        while True:
+            # a full batch only where it cannot overshoot the end (dt may grow DT_GROWTH per step)
+            horizon = status.time + status.dt * interval * DT_GROWTH ** interval
+            batch = interval if (status.step > 0 and horizon < end * (1 - 1e-12)) else 1
+            self.advance(batch)
+            rows = self.read_diagnostics()
+            if rows.size and not np.all(np.isfinite(rows)):
+                bad = DIAGNOSTIC_NAMES[int(np.where(~np.isfinite(rows).all(axis=0))[0][0])]
+                raise SimulationDiverged(f"non-finite {bad} at step {int(rows[-1, 0])}: the run diverged "
+                                         f"(check the time step limits and the boundary conditions)")
+            last = dict(zip(DIAGNOSTIC_NAMES, rows[-1]))
+            status.time, status.step, status.dt = last["time"], int(last["step"]), last["dt"]
+            status.change_rate = last["change_rate"]
+            status.pressure_iterations = int(last["pressure_iterations"])
+            status.last_row = last
+            status.wall_time_s = wallclock.perf_counter() - start
+            tol = scene.time.steady_tol
+            status.steady = tol is not None and status.step > 1 and status.change_rate < tol
+            if on_sync:
+                on_sync(status, rows)
+            done = status.time >= end * (1 - 1e-12) or status.steady or status.dt <= 0.0
+            if on_output and (status.time >= next_output * (1 - 1e-12) or done):
+                on_output(status)
+                while next_output <= status.time * (1 + 1e-12):
+                    next_output += field_dt if field_dt else math.inf
+            if done:
+                break
+        wp.synchronize_device(self.device)
+        status.wall_time_s = wallclock.perf_counter() - start
+        if status.steady:
+            logger.info("steady state at t = %.4g s (change rate %.3g 1/s < %.3g)", status.time,
+                        status.change_rate, scene.time.steady_tol)
+        return status
+
+    def fields(self) -> dict[str, np.ndarray]:
+        """All stages' cell-centred output fields (host copies)."""
+        out = {}
+        for stage in self.stages:
+            out.update(stage.fields())
+        return out
