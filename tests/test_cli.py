@@ -1,0 +1,103 @@
+"""The command line, through a subprocess, as a user runs it."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DUCT = str(ROOT / "cases" / "duct_flow.py")
+
+
+def cli(*args, cwd=None):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.run([sys.executable, "-m", "warpvofdp", *args], capture_output=True, text=True,
+                          cwd=cwd or ROOT, env=env, timeout=600)
+
+
+def error_lines(proc):
+    """stderr lines that are ours (Warp may print a CUDA-driver warning on GPU-less machines)."""
+    return [l for l in proc.stderr.splitlines() if l.strip() and not l.startswith("Warp CUDA warning")]
+
+
+def test_help_documents_options():
+    proc = cli("--help")
+    assert proc.returncode == 0
+    for option in ("--device", "--out", "--end-time", "--set", "--params", "--no-rrd", "--quiet", "study"):
+        assert option in proc.stdout
+
+
+def test_params_lists_names_defaults_units():
+    proc = cli(DUCT, "--params")
+    assert proc.returncode == 0
+    for name in ("resolution", "rho", "mu", "inflow_velocity", "steady_tol"):
+        assert name in proc.stdout
+    assert "Pa s" in proc.stdout and "kg/m^3" in proc.stdout
+
+
+@pytest.mark.parametrize("setting, field", [("mu=-1", "mu"), ("rho=0", "rho"), ("resolution=1", "resolution"),
+                                             ("mu=abc", "mu")])
+def test_bad_value_exits_2_naming_the_field(tmp_path, setting, field):
+    out = tmp_path / "o"
+    proc = cli(DUCT, "--set", setting, "--out", str(out))
+    assert proc.returncode == 2
+    lines = error_lines(proc)
+    assert len(lines) == 1 and field in lines[0]
+    assert not out.exists(), "no output may be left behind by a rejected input"
+
+
+def test_unknown_parameter_lists_valid_names(tmp_path):
+    proc = cli(DUCT, "--set", "nosuch=1", "--out", str(tmp_path / "o"))
+    assert proc.returncode == 2
+    lines = error_lines(proc)
+    assert len(lines) == 1 and "nosuch" in lines[0]
+    for name in ("resolution", "mu", "rho"):
+        assert name in lines[0]
+
+
+def test_fixed_dt_over_viscous_limit_is_refused(tmp_path):
+    case = tmp_path / "stiff.py"
+    case.write_text(
+        "from warpvofdp.params import Param\n"
+        "from warpvofdp.scene import Scene, Domain, Fluid, TimeControl\n"
+        "PARAMETERS = (Param('dt', 1e-2, 's'),)\n"
+        "def build(p):\n"
+        "    return Scene(name='stiff', domain=Domain(lengths=(0.01, 0.01, 0.01), cells=(8, 8, 8)),\n"
+        "                 liquid=Fluid(1000.0, 1.0), time=TimeControl(end_time=1.0, dt=p.dt))\n")
+    proc = cli(str(case), "--out", str(tmp_path / "o"))
+    assert proc.returncode == 2
+    lines = error_lines(proc)
+    # nu = 1e-3, dx = 1.25e-3: limit = 0.9 / (2 nu * 3/dx^2) = 2.34e-4 s, named with its value
+    assert len(lines) == 1 and "time.dt" in lines[0] and "2.344e-04" in lines[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_duct_run_writes_all_outputs(tmp_path):
+    out = tmp_path / "X"
+    proc = cli(DUCT, "--set", "resolution=6", "--end-time", "0.05", "--out", str(out), "--quiet",
+               "--device", "cpu")
+    assert proc.returncode == 0, proc.stderr
+    for name in ("duct_flow.h5", "duct_flow.xdmf", "duct_flow.rrd", "summary.json"):
+        assert (out / name).is_file(), name
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["device"] == "cpu" and summary["cells"] == 6 * 6 * 15
+    assert summary["wall_time_s"] > 0 and "max_rel_error" in summary["metrics"]
+    with h5py.File(out / "duct_flow.h5") as f:
+        steps = f["diagnostics/step"][()]
+        assert len(steps) == summary["steps"] and steps[-1] == summary["steps"]
+        assert abs(f["diagnostics/time"][-1] - 0.05) < 1e-12  # the last step lands on --end-time
+        assert len(f["fields/times"]) == 2  # initial and final snapshot
+
+
+def test_no_rrd_run_does_not_import_rerun(tmp_path):
+    out = tmp_path / "Y"
+    code = ("import sys; from warpvofdp.cli import main; "
+            f"rc = main([{DUCT!r}, '--set', 'resolution=4', '--end-time', '0.02', '--out', {str(out)!r}, "
+            "'--quiet', '--no-rrd', '--device', 'cpu']); "
+            "assert 'rerun' not in sys.modules, 'rerun imported'; sys.exit(rc)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert not (out / "duct_flow.rrd").exists()
