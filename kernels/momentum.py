@@ -30,7 +30,7 @@ import functools
 
 import warp as wp
 
-from .common import at, put, shift
+from .common import BC_INFLOW, BC_WALL, at, put, shift
 
 
 def _require_no_liquid_fraction(liquid_fraction: bool) -> None:
@@ -132,19 +132,46 @@ def stencils(real, c: int):
     def face_density(rho: wp.array3d(dtype=real), I: wp.vec3i) -> real:
         return real(0.5) * (at(rho, I) + at(rho, shift(I, c, -1)))
 
-    return barton, convection, laplacian_part, transpose_part, face_density
+    @wp.func
+    def wall_closure(uc: wp.array3d(dtype=real), rho: wp.array3d(dtype=real), mu: wp.array3d(dtype=real),
+                     I: wp.vec3i, d: int, n: wp.vec3i, bc_kind: wp.array(dtype=wp.int32), inv_dx: vec3r) -> real:
+        """Second-order no-slip closure: the change of L_c when the linear ghost
+        g = 2 u_b - u_1 is replaced by the quadratic one (8 u_b - 6 u_1 + u_2)/3.
+
+        Their difference is (g - 2 u_1 + u_2)/3 in terms of the array values, so
+        the correction needs no boundary data beyond which sides are Dirichlet
+        for the tangential velocity (walls and inflows).  Zero off the walls.
+        """
+        if I[d] == 1:
+            kind = bc_kind[2 * d]
+            if kind == BC_WALL or kind == BC_INFLOW:
+                diff = (at(uc, shift(I, d, -1)) - real(2.0) * at(uc, I) + at(uc, shift(I, d, 1))) / real(3.0)
+                return edge_viscosity(rho, mu, I, d) * diff * inv_dx[d] * inv_dx[d]
+        if I[d] == n[d]:
+            kind = bc_kind[2 * d + 1]
+            if kind == BC_WALL or kind == BC_INFLOW:
+                diff = (at(uc, shift(I, d, 1)) - real(2.0) * at(uc, I) + at(uc, shift(I, d, -1))) / real(3.0)
+                return edge_viscosity(rho, mu, shift(I, d, 1), d) * diff * inv_dx[d] * inv_dx[d]
+        return real(0.0)
+
+    return barton, convection, laplacian_part, transpose_part, face_density, wall_closure
 
 
 @functools.cache
-def predictor_kernel(real, c: int, implicit_viscous: bool, liquid_fraction: bool = False):
+def predictor_kernel(real, c: int, implicit_viscous: bool, second_order_walls: bool = True,
+                     liquid_fraction: bool = False):
     """u*_c over the unknown faces of component c (launch dim = box shape).
 
     ``u0, u1, u2`` are the x, y, z velocity arrays, ``out`` receives u*_c
-    (or u_expl_c when ``implicit_viscous``).
+    (or u_expl_c when ``implicit_viscous``).  ``second_order_walls`` adds the
+    quadratic no-slip closure (:func:`stencils` ``wall_closure``); with implicit
+    viscosity it is a deferred correction (explicit, on u^n), so the Helmholtz
+    operator keeps its symmetric linear-ghost form and the steady state
+    satisfies the second-order closure exactly.
     """
     _require_no_liquid_fraction(liquid_fraction)
     vec3r = wp.types.vector(3, real)
-    _, convection, laplacian_part, transpose_part, face_density = stencils(real, c)
+    _, convection, laplacian_part, transpose_part, face_density, wall_closure = stencils(real, c)
     a1 = (c + 1) % 3
     a2 = (c + 2) % 3
 
@@ -152,7 +179,7 @@ def predictor_kernel(real, c: int, implicit_viscous: bool, liquid_fraction: bool
     def momentum_predictor(u0: wp.array3d(dtype=real), u1: wp.array3d(dtype=real), u2: wp.array3d(dtype=real),
                            p: wp.array3d(dtype=real), rho: wp.array3d(dtype=real), mu: wp.array3d(dtype=real),
                            gravity: real, dt_arr: wp.array(dtype=real), n: wp.vec3i, inv_dx: vec3r,
-                           offset: wp.vec3i, out: wp.array3d(dtype=real)):
+                           bc_kind: wp.array(dtype=wp.int32), offset: wp.vec3i, out: wp.array3d(dtype=real)):
         ti, tj, tk = wp.tid()
         I = wp.vec3i(ti, tj, tk) + offset
         # the arrays of the three components, seen from component c
@@ -174,6 +201,9 @@ def predictor_kernel(real, c: int, implicit_viscous: bool, liquid_fraction: bool
         if wp.static(not implicit_viscous):
             visc += (laplacian_part(uc, rho, mu, I, c, inv_dx) + laplacian_part(uc, rho, mu, I, a1, inv_dx)
                      + laplacian_part(uc, rho, mu, I, a2, inv_dx))
+        if wp.static(second_order_walls):
+            visc += (wall_closure(uc, rho, mu, I, a1, n, bc_kind, inv_dx)
+                     + wall_closure(uc, rho, mu, I, a2, n, bc_kind, inv_dx))
         rho_f = face_density(rho, I)
         grad_p = (at(p, I) - at(p, shift(I, c, -1))) * inv_dx[c]
         rate = -conv + (visc - grad_p) / rho_f + gravity
@@ -193,7 +223,7 @@ def helmholtz_kernels(real, c: int):
     diagonal is a valid preconditioner).
     """
     vec3r = wp.types.vector(3, real)
-    _, _, laplacian_part, _, face_density = stencils(real, c)
+    _, _, laplacian_part, _, face_density, _ = stencils(real, c)
     a1 = (c + 1) % 3
     a2 = (c + 2) % 3
 
@@ -237,7 +267,7 @@ def helmholtz_kernels(real, c: int):
 def correction_kernel(real, c: int):
     """u_c = u*_c - dt/rho_f dphi/dx_c on the unknown faces; ``change`` gets u^{n+1} - u^n."""
     vec3r = wp.types.vector(3, real)
-    _, _, _, _, face_density = stencils(real, c)
+    _, _, _, _, face_density, _ = stencils(real, c)
 
     @wp.kernel(enable_backward=False, module="unique")
     def velocity_correction(u_star: wp.array3d(dtype=real), phi: wp.array3d(dtype=real),

@@ -70,8 +70,8 @@ def test_fixed_dt_over_viscous_limit_is_refused(tmp_path):
     proc = cli(str(case), "--out", str(tmp_path / "o"))
     assert proc.returncode == 2
     lines = error_lines(proc)
-    # nu = 1e-3, dx = 1.25e-3: limit = 0.9 / (2 nu * 3/dx^2) = 2.34e-4 s, named with its value
-    assert len(lines) == 1 and "time.dt" in lines[0] and "2.344e-04" in lines[0]
+    # nu = 1e-3, dx = 1.25e-3, walls all round: limit = 0.9 * 2 / (nu * 3 * 4.62 / dx^2) = 2.029e-4 s
+    assert len(lines) == 1 and "time.dt" in lines[0] and "2.029e-04" in lines[0]
     assert not (tmp_path / "o").exists()
 
 

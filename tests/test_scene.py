@@ -41,12 +41,13 @@ def test_part_errors_name_the_field(make, field):
 
 
 def test_fixed_dt_over_the_viscous_limit_names_the_limit():
-    # nu = 1e-3 m^2/s, dx = 0.25 m: limit = 1 / (2 nu * 3 / dx^2) = 10.4 s; 0.9 of it = 9.375 s
+    # nu = 1e-3 m^2/s, dx = 0.25 m, walls on every axis (second-order closure, spectral radius
+    # 4.62 per axis): limit = 2 / (nu * 3 * 4.62 / dx^2) = 9.02 s; 0.9 of it = 8.117 s
     with pytest.raises(SceneError) as err:
-        scene(time=TimeControl(end_time=100.0, dt=10.0))
-    assert err.value.field == "time.dt" and "9.375" in str(err.value)
+        scene(liquid=Fluid(1000.0, 1.0), time=TimeControl(end_time=100.0, dt=10.0))
+    assert err.value.field == "time.dt" and "8.117" in str(err.value)
     # the implicit option lifts the limit
-    scene(time=TimeControl(end_time=100.0, dt=10.0, viscous="implicit"))
+    scene(liquid=Fluid(1000.0, 1.0), time=TimeControl(end_time=100.0, dt=10.0, viscous="implicit"))
 
 
 def test_pressure_outlet_flag():

@@ -157,7 +157,8 @@ class FlowStage:
         self.n = wp.vec3i(*grid.cells)
         self.boxes = [unknown_box(grid, scene, c) for c in range(3)]
         self.gravity = [real(g) for g in scene.gravity]
-        self._predict = [predictor_kernel(real, c, self.implicit_viscous) for c in range(3)]
+        second_order_walls = scene.numerics.wall_closure == "second_order"
+        self._predict = [predictor_kernel(real, c, self.implicit_viscous, second_order_walls) for c in range(3)]
         self._correct = [correction_kernel(real, c) for c in range(3)]
         self._rhs, _, _, self._add_increment, _ = poisson_kernels(real)
         self._add_box = _add_box_f32 if real == wp.float32 else _add_box_f64
@@ -198,7 +199,7 @@ class FlowStage:
             offset, box = self.boxes[c]
             wp.launch(self._predict[c], dim=box,
                       inputs=[self.u[0], self.u[1], self.u[2], self.p, self.rho, self.mu, self.gravity[c],
-                              self.dt, self.n, self.inv_dx, wp.vec3i(*offset), self.u_star[c]], device=dev)
+                              self.dt, self.n, self.inv_dx, bc.kind, wp.vec3i(*offset), self.u_star[c]], device=dev)
         if self.implicit_viscous:
             for c in range(3):
                 self._implicit_viscous_solve(c)

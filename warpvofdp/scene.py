@@ -13,6 +13,11 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 
+# spectral radius of the 1-D diffusion matrix [1 -2 1] with the quadratic
+# no-slip ghost row [-4, 4/3]: 4.6188 for N >= 10 (numpy.linalg.eigvals)
+QUADRATIC_WALL_SPECTRAL_RADIUS = 4.62
+
+
 class SceneError(ValueError):
     """An invalid scene value.  ``field`` is the dotted path of the culprit."""
 
@@ -189,11 +194,15 @@ class Numerics:
     caps the conjugate-gradient iterations of one solve.  The pressure
     preconditioner is ``jacobi`` or ``slab`` (Jacobi plus an exact coarse
     solve on the slab averages along the longest axis, see
-    :class:`warpvofdp.linear.SlabJacobiPreconditioner`).
+    :class:`warpvofdp.linear.SlabJacobiPreconditioner`).  ``wall_closure``
+    is the no-slip treatment of the tangential velocity: ``linear_ghost``
+    (u_ghost = 2 u_wall - u_1, first-order *relative* error in the wall cell)
+    or ``second_order`` (quadratic ghost through u_wall, u_1, u_2).
     """
 
     precision: Literal["float32", "float64"] = "float32"
     pressure_preconditioner: Literal["jacobi", "slab"] = "slab"
+    wall_closure: Literal["second_order", "linear_ghost"] = "second_order"
     pressure_rtol: float = 1e-6
     pressure_max_iter: int = 2000
     viscous_rtol: float = 1e-6
@@ -202,6 +211,9 @@ class Numerics:
     def __post_init__(self):
         if self.precision not in ("float32", "float64"):
             raise SceneError("numerics.precision", f"must be 'float32' or 'float64' (got {self.precision!r})")
+        if self.wall_closure not in ("second_order", "linear_ghost"):
+            raise SceneError("numerics.wall_closure",
+                             f"must be 'second_order' or 'linear_ghost' (got {self.wall_closure!r})")
         if self.pressure_preconditioner not in ("jacobi", "slab"):
             raise SceneError("numerics.pressure_preconditioner",
                              f"must be 'jacobi' or 'slab' (got {self.pressure_preconditioner!r})")
@@ -262,13 +274,22 @@ class Scene:
         return tuple(L / n for L, n in zip(self.domain.lengths, self.domain.cells))
 
     def viscous_dt_limit(self) -> float:
-        """Explicit-diffusion stability limit 1 / (2 nu sum_i 1/dx_i^2) [s].
+        """Explicit-diffusion stability limit 2 / (nu sum_i lambda_i/dx_i^2) [s].
 
-        The 3-D form of the familiar dx^2/(4 nu) (2-D, square cells) bound of
-        the forward-Euler central-difference diffusion operator.
+        lambda_i = 4 is the spectral radius of the 1-D operator [1 -2 1] (this
+        is the 3-D form of the familiar dx^2/(4 nu) bound of 2-D square cells);
+        the second-order no-slip closure raises it to 4.62 along an axis that
+        ends on a wall or an inflow (computed: the [-4, 4/3] wall row of the
+        quadratic ghost).
         """
-        inv = sum(1.0 / d**2 for d in self.spacing())
-        return 1.0 / (2.0 * self.liquid.kinematic_viscosity * inv)
+        inv = 0.0
+        for axis, d in enumerate(self.spacing()):
+            lam = 4.0
+            if self.numerics.wall_closure == "second_order" and any(
+                    self.boundaries.by_side(2 * axis + h).kind in ("wall", "inflow") for h in (0, 1)):
+                lam = QUADRATIC_WALL_SPECTRAL_RADIUS
+            inv += lam / d**2
+        return 2.0 / (self.liquid.kinematic_viscosity * inv)
 
     def _check_fixed_dt(self) -> None:
         t = self.time
