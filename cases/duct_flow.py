@@ -36,6 +36,8 @@ PARAMETERS = (
     Param("precision", "float32", "-", "floating-point type of the fields", str, choices=("float32", "float64")),
     Param("pressure_rtol", 1e-6, "-", "relative residual reduction of the pressure solve", minimum=0.0,
           exclusive_minimum=True, maximum=0.1),
+    Param("wall_closure", "second_order", "-", "no-slip treatment: second_order or linear_ghost (the classic)", str,
+          choices=("second_order", "linear_ghost")),
     Param("sample_z", 0.9, "-", "sampled cross-section, as a fraction of the length", minimum=0.0,
           exclusive_minimum=True, maximum=1.0),
 )
@@ -50,7 +52,7 @@ def build(p) -> Scene:
         boundaries=Boundaries(x_lo=Wall(), x_hi=Wall(), y_lo=Wall(), y_hi=Wall(),
                               z_lo=Inflow((0.0, 0.0, p.inflow_velocity)), z_hi=Outflow(pressure=0.0)),
         time=TimeControl(end_time=p.end_time, cfl=p.cfl, viscous=p.viscous, steady_tol=p.steady_tol),
-        numerics=Numerics(precision=p.precision, pressure_rtol=p.pressure_rtol),
+        numerics=Numerics(precision=p.precision, pressure_rtol=p.pressure_rtol, wall_closure=p.wall_closure),
         output=OutputControl(field_interval=None, sync_interval=20),
     )
 
