@@ -31,3 +31,9 @@ def at(a: wp.array3d(dtype=Any), I: wp.vec3i):
 def put(a: wp.array3d(dtype=Any), I: wp.vec3i, value: Any):
     """``a[I] = value`` for a 3-vector index."""
     a[I[0], I[1], I[2]] = value
+
+
+@wp.func
+def at_clamped(a: wp.array3d(dtype=Any), I: wp.vec3i):
+    """``a[I]`` with ``I`` clamped into the array (for values a stencil reads but may discard)."""
+    return a[wp.clamp(I[0], 0, a.shape[0] - 1), wp.clamp(I[1], 0, a.shape[1] - 1), wp.clamp(I[2], 0, a.shape[2] - 1)]

@@ -98,7 +98,7 @@ def record_kernel(real):
     @wp.kernel(enable_backward=False, module="unique")
     def record_diagnostics(acc: wp.array(dtype=wp.float64), inv_dx: vec3d, dt_prev: wp.array(dtype=wp.float64),
                            time: wp.array(dtype=wp.float64), step: wp.array(dtype=wp.int32),
-                           p_iter: wp.array(dtype=wp.int32), p_scalars: wp.array(dtype=real),
+                           p_iter: wp.array(dtype=wp.int32), p_scalars: wp.array(dtype=wp.float64),
                            v_iter0: wp.array(dtype=wp.int32), v_iter1: wp.array(dtype=wp.int32),
                            v_iter2: wp.array(dtype=wp.int32), num_cells: wp.float64,
                            row: wp.array(dtype=wp.int32), rows: wp.array2d(dtype=wp.float64)):

@@ -3,16 +3,51 @@
 Vectors are ghosted 3-D arrays; only the entries of a box (the unknowns)
 take part.  ``r``, ``z`` and ``A p`` are kept zero outside the box, so inner
 products over whole arrays are inner products over the unknowns.  The
-iteration's scalars live in a small device array (no host round trip), so a
-solve can sit inside a CUDA graph: ``scalars`` = [rz, threshold, alpha, beta,
-pAp, rz_new, rr, rr0]; ``iteration`` [0] counts, ``active`` [0] is the loop
-condition read by ``wp.capture_while``.
+iteration's scalars live in a small float64 device array (no host round
+trip), so a solve can sit inside a CUDA graph: ``scalars`` = [rz, threshold,
+alpha, beta, pAp, rz_new, rr, rr0]; ``iteration`` [0] counts, ``active`` [0]
+is the loop condition read by ``wp.capture_while``.
+
+Inner products are this module's own (:func:`dot_kernels`): a grid-stride
+partial sum per thread in float64, then one atomic add per thread.  They
+allocate nothing, which a CUDA conditional (while) body requires.
 """
 import functools
 
 import warp as wp
 
 RZ, THRESHOLD, ALPHA, BETA, PAP, RZ_NEW, RR, RR0 = range(8)
+
+
+DOT_CHUNK = 32  # elements summed per thread before its one atomic add
+
+
+@functools.cache
+def dot_kernels(real):
+    """(dot, total) over flattened arrays: out[slot] += sum a*b (or sum a); out zeroed before."""
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def dot(a: wp.array(dtype=real), b: wp.array(dtype=real), n: int, threads: int,
+            out: wp.array(dtype=wp.float64), slot: int):
+        t = wp.tid()
+        s = wp.float64(0.0)
+        for j in range(DOT_CHUNK):
+            idx = t + j * threads
+            if idx < n:
+                s += wp.float64(a[idx]) * wp.float64(b[idx])
+        wp.atomic_add(out, slot, s)
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def total(a: wp.array(dtype=real), n: int, threads: int, out: wp.array(dtype=wp.float64), slot: int):
+        t = wp.tid()
+        s = wp.float64(0.0)
+        for j in range(DOT_CHUNK):
+            idx = t + j * threads
+            if idx < n:
+                s += wp.float64(a[idx])
+        wp.atomic_add(out, slot, s)
+
+    return dot, total
 
 
 @functools.cache
@@ -35,7 +70,7 @@ def cg_kernels(real):
         dst[i, j, k] = src[i, j, k]
 
     @wp.kernel(enable_backward=False, module="unique")
-    def start(scalars: wp.array(dtype=real), rtol: real, max_iter: int,
+    def start(scalars: wp.array(dtype=wp.float64), rtol: wp.float64, max_iter: int,
               iteration: wp.array(dtype=wp.int32), active: wp.array(dtype=wp.int32)):
         """After rz = (r, z) and rr0 = (r, r) of the initial residual."""
         scalars[RZ] = scalars[RZ_NEW]
@@ -43,28 +78,28 @@ def cg_kernels(real):
         scalars[THRESHOLD] = rtol * rtol * scalars[RR]
         iteration[0] = 0
         go = 0
-        if scalars[RR] > real(0.0) and max_iter > 0:
+        if scalars[RR] > wp.float64(0.0) and max_iter > 0:
             go = 1
         active[0] = go
 
     @wp.kernel(enable_backward=False, module="unique")
     def update_xr(x: wp.array3d(dtype=real), r: wp.array3d(dtype=real), p: wp.array3d(dtype=real),
-                  Ap: wp.array3d(dtype=real), scalars: wp.array(dtype=real), offset: wp.vec3i):
+                  Ap: wp.array3d(dtype=real), scalars: wp.array(dtype=wp.float64), offset: wp.vec3i):
         ti, tj, tk = wp.tid()
         i = ti + offset[0]
         j = tj + offset[1]
         k = tk + offset[2]
         alpha = real(0.0)
-        if scalars[PAP] != real(0.0):
-            alpha = scalars[RZ] / scalars[PAP]
+        if scalars[PAP] != wp.float64(0.0):
+            alpha = real(scalars[RZ] / scalars[PAP])
         x[i, j, k] = x[i, j, k] + alpha * p[i, j, k]
         r[i, j, k] = r[i, j, k] - alpha * Ap[i, j, k]
 
     @wp.kernel(enable_backward=False, module="unique")
-    def next_direction_scalars(scalars: wp.array(dtype=real), max_iter: int,
+    def next_direction_scalars(scalars: wp.array(dtype=wp.float64), max_iter: int,
                                iteration: wp.array(dtype=wp.int32), active: wp.array(dtype=wp.int32)):
-        beta = real(0.0)
-        if scalars[RZ] != real(0.0):
+        beta = wp.float64(0.0)
+        if scalars[RZ] != wp.float64(0.0):
             beta = scalars[RZ_NEW] / scalars[RZ]
         scalars[BETA] = beta
         scalars[RZ] = scalars[RZ_NEW]
@@ -76,21 +111,22 @@ def cg_kernels(real):
         active[0] = go
 
     @wp.kernel(enable_backward=False, module="unique")
-    def update_p(p: wp.array3d(dtype=real), z: wp.array3d(dtype=real), scalars: wp.array(dtype=real),
+    def update_p(p: wp.array3d(dtype=real), z: wp.array3d(dtype=real), scalars: wp.array(dtype=wp.float64),
                  offset: wp.vec3i):
         ti, tj, tk = wp.tid()
         i = ti + offset[0]
         j = tj + offset[1]
         k = tk + offset[2]
-        p[i, j, k] = z[i, j, k] + scalars[BETA] * p[i, j, k]
+        p[i, j, k] = z[i, j, k] + real(scalars[BETA]) * p[i, j, k]
 
     @wp.kernel(enable_backward=False, module="unique")
-    def box_mean_remove(r: wp.array3d(dtype=real), total: wp.array(dtype=real), count: real, offset: wp.vec3i):
+    def box_mean_remove(r: wp.array3d(dtype=real), total: wp.array(dtype=wp.float64), count: wp.float64,
+                        offset: wp.vec3i):
         """r -= mean(r) over the box: makes a pure-Neumann problem consistent."""
         ti, tj, tk = wp.tid()
         i = ti + offset[0]
         j = tj + offset[1]
         k = tk + offset[2]
-        r[i, j, k] = r[i, j, k] - total[0] / count
+        r[i, j, k] = r[i, j, k] - real(total[0] / count)
 
     return jacobi, copy_box, start, update_xr, next_direction_scalars, update_p, box_mean_remove

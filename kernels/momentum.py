@@ -30,7 +30,7 @@ import functools
 
 import warp as wp
 
-from .common import BC_INFLOW, BC_WALL, at, put, shift
+from .common import BC_INFLOW, BC_WALL, at, at_clamped, put, shift
 
 
 def _require_no_liquid_fraction(liquid_fraction: bool) -> None:
@@ -85,19 +85,21 @@ def stencils(real, c: int):
             Xl = shift(I, c, -1)
             drive_h = real(0.5) * (at(uc, Xh) + at(uc, shift(Xh, c, 1)))
             drive_l = real(0.5) * (at(uc, Xl) + at(uc, shift(Xl, c, 1)))
-            fh = barton(drive_h, at(uc, shift(Xh, c, -1)), at(uc, Xh), at(uc, shift(Xh, c, 1)),
-                        at(uc, shift(Xh, c, 2)), Xh[c] - 1 >= 1, Xh[c] + 2 <= n[c] + 1)
-            fl = barton(drive_l, at(uc, shift(Xl, c, -1)), at(uc, Xl), at(uc, shift(Xl, c, 1)),
-                        at(uc, shift(Xl, c, 2)), Xl[c] - 1 >= 1, Xl[c] + 2 <= n[c] + 1)
+            # second-upwind values may lie outside the array where barton() will not use
+            # them: read them clamped so that no access leaves the array
+            fh = barton(drive_h, at_clamped(uc, shift(Xh, c, -1)), at(uc, Xh), at(uc, shift(Xh, c, 1)),
+                        at_clamped(uc, shift(Xh, c, 2)), Xh[c] - 1 >= 1, Xh[c] + 2 <= n[c] + 1)
+            fl = barton(drive_l, at_clamped(uc, shift(Xl, c, -1)), at(uc, Xl), at(uc, shift(Xl, c, 1)),
+                        at_clamped(uc, shift(Xl, c, 2)), Xl[c] - 1 >= 1, Xl[c] + 2 <= n[c] + 1)
             return (drive_h * fh - drive_l * fl) * inv_dx[c]
         # fluxes at the edges between I-e_d | I and I | I+e_d; cells 1..n_d are real
         Ih = shift(I, d, 1)
         drive_h = real(0.5) * (at(ud, Ih) + at(ud, shift(Ih, c, -1)))
         drive_l = real(0.5) * (at(ud, I) + at(ud, shift(I, c, -1)))
         Il = shift(I, d, -1)
-        fh = barton(drive_h, at(uc, Il), at(uc, I), at(uc, Ih), at(uc, shift(I, d, 2)),
+        fh = barton(drive_h, at(uc, Il), at(uc, I), at(uc, Ih), at_clamped(uc, shift(I, d, 2)),
                     I[d] - 1 >= 1, I[d] + 2 <= n[d])
-        fl = barton(drive_l, at(uc, shift(I, d, -2)), at(uc, Il), at(uc, I), at(uc, Ih),
+        fl = barton(drive_l, at_clamped(uc, shift(I, d, -2)), at(uc, Il), at(uc, I), at(uc, Ih),
                     I[d] - 2 >= 1, I[d] + 1 <= n[d])
         return (drive_h * fh - drive_l * fl) * inv_dx[d]
 
@@ -154,7 +156,7 @@ def stencils(real, c: int):
                 return edge_viscosity(rho, mu, shift(I, d, 1), d) * diff * inv_dx[d] * inv_dx[d]
         return real(0.0)
 
-    return barton, convection, laplacian_part, transpose_part, face_density, wall_closure
+    return barton, convection, laplacian_part, transpose_part, face_density, wall_closure, edge_viscosity
 
 
 @functools.cache
@@ -171,7 +173,7 @@ def predictor_kernel(real, c: int, implicit_viscous: bool, second_order_walls: b
     """
     _require_no_liquid_fraction(liquid_fraction)
     vec3r = wp.types.vector(3, real)
-    _, convection, laplacian_part, transpose_part, face_density, wall_closure = stencils(real, c)
+    _, convection, laplacian_part, transpose_part, face_density, wall_closure, _ = stencils(real, c)
     a1 = (c + 1) % 3
     a2 = (c + 2) % 3
 
@@ -223,7 +225,7 @@ def helmholtz_kernels(real, c: int):
     diagonal is a valid preconditioner).
     """
     vec3r = wp.types.vector(3, real)
-    _, _, laplacian_part, _, face_density, _ = stencils(real, c)
+    _, _, laplacian_part, _, face_density, _, edge_viscosity = stencils(real, c)
     a1 = (c + 1) % 3
     a2 = (c + 2) % 3
 
@@ -253,11 +255,10 @@ def helmholtz_kernels(real, c: int):
                                inv_diag: wp.array3d(dtype=real)):
         ti, tj, tk = wp.tid()
         I = wp.vec3i(ti, tj, tk) + offset
-        # the stencil's weights, read off by applying -L to a unit spike is
-        # costlier than summing them: the harmonic mu is recomputed instead
-        mu_sum_c = (at(mu, I) + at(mu, shift(I, c, -1))) * inv_dx[c] * inv_dx[c]
-        diag = face_density(rho, I) / dt_arr[0] + mu_sum_c
-        diag += real(2.0) * at(mu, I) * (inv_dx[a1] * inv_dx[a1] + inv_dx[a2] * inv_dx[a2])
+        # the sum of the stencil's neighbour weights: cell mu along c, edge mu across
+        diag = face_density(rho, I) / dt_arr[0] + (at(mu, I) + at(mu, shift(I, c, -1))) * inv_dx[c] * inv_dx[c]
+        diag += (edge_viscosity(rho, mu, shift(I, a1, 1), a1) + edge_viscosity(rho, mu, I, a1)) * inv_dx[a1] * inv_dx[a1]
+        diag += (edge_viscosity(rho, mu, shift(I, a2, 1), a2) + edge_viscosity(rho, mu, I, a2)) * inv_dx[a2] * inv_dx[a2]
         put(inv_diag, I, real(1.0) / diag)
 
     return helmholtz_apply, helmholtz_residual0, helmholtz_inv_diagonal
@@ -267,7 +268,7 @@ def helmholtz_kernels(real, c: int):
 def correction_kernel(real, c: int):
     """u_c = u*_c - dt/rho_f dphi/dx_c on the unknown faces; ``change`` gets u^{n+1} - u^n."""
     vec3r = wp.types.vector(3, real)
-    _, _, _, _, face_density, _ = stencils(real, c)
+    _, _, _, _, face_density, _, _ = stencils(real, c)
 
     @wp.kernel(enable_backward=False, module="unique")
     def velocity_correction(u_star: wp.array3d(dtype=real), phi: wp.array3d(dtype=real),

@@ -5,7 +5,9 @@ of ``kernels/momentum.py``, ``kernels/pressure.py``, ``kernels/boundary.py``
 and the Barton scheme of the design notes), not ported from the Warp code:
 the viscous terms are assembled from the stress tensor tau = mu (grad u +
 grad u^T) face by face, Barton's face value from the (U, C, D) triple picked
-by the sign of the driving velocity.  Everything runs on device "cpu".
+by the sign of the driving velocity, the second-order no-slip closure from
+the Lagrange extrapolation through the wall value.  Everything runs on
+device "cpu", mostly in float64.
 
 Tolerances.  Both implementations evaluate the same sums of products in a
 different order, so they can differ by the rounding error of each, which is
@@ -15,9 +17,11 @@ value by 1.5|C| + 0.5|U| + 0.5|D| >= |any candidate|, see ``_Mag``) and
 gamma = k eps with k the length of the longest chain of roundings.  For the
 predictor that chain is: inv_dx rounding (1) and product (1), a difference (1),
 times mu (1) whose harmonic edge mean itself carries <= 8 roundings of
-positive terms, times inv_dx twice (2), the sums of 3 directions x 3 parts and
-of the two halves (<= 10), the division by rho_f (1), times dt (1) and the
-final additions (2): 28 < 32 per implementation, so two implementations
+positive terms, times inv_dx twice (2), the sums of 3 directions x 3 parts, of
+the two halves and of the 2 wall-closure terms (<= 12), the division by rho_f
+(1), times dt (1) and the final additions (2): 30 < 32 per implementation
+(the closure's own chain, a 3-term difference over 3 times mu times inv_dx^2,
+is shorter), so two implementations
 differ by at most 64 eps S.  In float64 that is 1.4e-14 S, comfortably inside
 the "~1e-12 relative" asked for; in float32 it is 7.6e-6 S.  A formula error
 changes some term by O(1) of its own size, which is >= 1e-4 S for every term
@@ -38,6 +42,7 @@ import warp as wp
 
 from warpvofdp.flow import BoundaryData, HelmholtzOperator, PoissonOperator, unknown_box
 from warpvofdp.grid import Grid
+from warpvofdp.kernels.common import BC_CODES
 from warpvofdp.kernels.momentum import helmholtz_kernels, predictor_kernel
 from warpvofdp.kernels.pressure import poisson_kernels
 from warpvofdp.scene import Boundaries, Boundary, Domain, FreeSlip, Fluid, Inflow, Outflow, Scene, TimeControl, Wall
@@ -54,6 +59,23 @@ GAMMA64 = 64 * EPS64
 GAMMA32 = 64 * EPS32
 DT = 0.05  # large enough that dt * rate ~ u: the comparison on u* is sensitive to every term
 GRAVITY = (0.7, -1.3, -9.81)
+
+MOVING_WALL = Boundary("wall", velocity=(0.5, -0.25, 0.0))
+SCENES = {
+    # every kind on a low side of one axis and a high side of another
+    "A": Boundaries(x_lo=Inflow((1.0, 0.3, -0.2)), x_hi=Outflow(2.5), y_lo=Wall(), y_hi=FreeSlip(),
+                    z_lo=MOVING_WALL, z_hi=FreeSlip()),
+    "B": Boundaries(x_lo=FreeSlip(), x_hi=Wall(), y_lo=Outflow(-1.5), y_hi=Inflow((0.4, -0.8, 0.6)),
+                    z_lo=Inflow((-0.1, 0.2, 0.9)), z_hi=Outflow(0.75)),
+}
+# the predictor's no-slip closures: the linear ghost alone, or with the second-order (quadratic
+# ghost) correction on the wall and inflow sides of scene A or B
+CLOSURES = {"linear_ghost": None, "second_order_A": "A", "second_order_B": "B"}
+
+
+def side_kinds(scene_key):
+    """Boundary kind names of sides 0..5 (x_lo .. z_hi) of SCENES[scene_key]."""
+    return [SCENES[scene_key].by_side(s).kind for s in range(6)]
 
 
 def sh(I, d, k):
@@ -205,20 +227,53 @@ def viscous_ref(u, rho, mu, I, c, with_L, with_T, mag, uc=None):
     return total
 
 
-def predictor_ref(u, p, rho, mu, g, dt, c, lo, hi, implicit, stats, terms=None):
-    """(u*_c, magnitude S) on the box: u + dt (-conv + (L + T - dp/dx)/rho_f + g).
+def wall_closure_ref(uc, rho, mu, I, c, kinds, mag):
+    """Second-order no-slip closure at face I: on a wall or inflow side normal to d != c, the
+    change of mu du_c/dx_d's divergence when the ghost value g (the linear ghost 2 u_b - u_1, so
+    u_b = (g + u_1)/2) is replaced by the quadratic extrapolation through u_b (at the wall,
+    distance h/2 from u_1), u_1 and u_2 to the ghost position:
+    g_q = 8/3 u_b - 2 u_1 + 1/3 u_2 (Lagrange weights at -h/2 of the nodes 0, h/2, 3h/2)."""
+    total = 0.0
+    for d in range(3):
+        if d == c:
+            continue
+        for high in (0, 1):
+            if kinds[2 * d + high] not in ("wall", "inflow"):
+                continue
+            if I[d] != (CELLS[d] if high else 1):
+                continue
+            out = 1 if high else -1   # towards the wall
+            g, u1, u2 = uc[sh(I, d, out)], uc[I], uc[sh(I, d, -out)]
+            Iedge = sh(I, d, 1) if high else I   # the edge on the wall (low d-face of cell Iedge)
+            m = edge_mu(rho, mu, [Iedge, sh(Iedge, c, -1), sh(Iedge, d, -1), sh(sh(Iedge, d, -1), c, -1)])
+            if mag.m:
+                change = (8.0 / 3.0 * 0.5 * (abs(g) + abs(u1)) + 2.0 * abs(u1) + abs(u2) / 3.0 + abs(g))
+            else:
+                ub = 0.5 * (g + u1)
+                change = (8.0 / 3.0 * ub - 2.0 * u1 + u2 / 3.0) - g
+            # the wall term of d/dx_d(mu du_c/dx_d) is -/+ mu (u_1 - g)/dx_d^2: both signs give + mu dg
+            total += m * change / SPACING[d] ** 2
+    return total
 
-    ``terms``, if a dict, receives dt |term| per face for conv, visc, grad_p, gravity."""
+
+def predictor_ref(u, p, rho, mu, g, dt, c, lo, hi, implicit, stats, terms=None, closure_kinds=None):
+    """(u*_c, magnitude S) on the box: u + dt (-conv + (L + T + W - dp/dx)/rho_f + g).
+
+    W is the wall closure (``closure_kinds``: side kinds, None = linear ghost only); it is
+    added with implicit viscosity too (a deferred correction).  ``terms``, if a dict, receives
+    dt |term| per face for conv, visc, grad_p, gravity (and closure)."""
     shape = GRID.face_shape(c)
     out, S = u[c].copy(), np.zeros(shape)
     if terms is not None:
-        for key in ("conv", "visc", "grad_p", "gravity"):
+        for key in ("conv", "visc", "grad_p", "gravity", "closure"):
             terms[key] = np.zeros(shape)
     for I in itertools.product(*(range(l, h + 1) for l, h in zip(lo, hi))):
         parts = []
         for mag in (_Mag(False), _Mag(True)):
             conv = convection_ref(u, I, c, stats if not mag.m else _null_stats(), mag)
             visc = viscous_ref(u, rho, mu, I, c, with_L=not implicit, with_T=True, mag=mag)
+            wall = 0.0 if closure_kinds is None else wall_closure_ref(u[c], rho, mu, I, c, closure_kinds, mag)
+            visc += wall
             rho_f = 0.5 * (rho[I] + rho[sh(I, c, -1)])
             dp = mag.sub(p[I], p[sh(I, c, -1)]) / SPACING[c]
             if mag.m:
@@ -226,8 +281,8 @@ def predictor_ref(u, p, rho, mu, g, dt, c, lo, hi, implicit, stats, terms=None):
             else:
                 parts.append(u[c][I] + dt * (-conv + (visc - dp) / rho_f + g))
                 if terms is not None:
-                    for key, v in (("conv", conv), ("visc", visc / rho_f), ("grad_p", dp / rho_f),
-                                   ("gravity", g)):
+                    for key, v in (("conv", conv), ("visc", (visc - wall) / rho_f), ("grad_p", dp / rho_f),
+                                   ("gravity", g), ("closure", wall / rho_f)):
                         terms[key][I] = dt * abs(v)
         out[I], S[I] = parts
     return out, S
@@ -237,14 +292,16 @@ def _null_stats():
     return {"fallback": 0, "fou": 0, "lud": 0, "cd": 0}
 
 
-def run_predictor(u, p, rho, mu, c, implicit, lo, hi, dtype=wp.float64):
-    kern = predictor_kernel(dtype, c, implicit)
+def run_predictor(u, p, rho, mu, c, implicit, lo, hi, dtype=wp.float64, closure_kinds=None):
+    kern = predictor_kernel(dtype, c, implicit, closure_kinds is not None)
+    kinds = closure_kinds if closure_kinds is not None else ["free_slip"] * 6
+    bc_kind = wp.array([BC_CODES[k] for k in kinds], dtype=wp.int32, device=DEVICE)
     out = wp.zeros(GRID.face_shape(c), dtype=dtype, device=DEVICE)
     box = tuple(h - l + 1 for l, h in zip(lo, hi))
     wp.launch(kern, dim=box,
               inputs=[wpa(u[0], dtype), wpa(u[1], dtype), wpa(u[2], dtype), wpa(p, dtype), wpa(rho, dtype),
                       wpa(mu, dtype), dtype(GRAVITY[c]), wp.array([DT], dtype=dtype, device=DEVICE),
-                      wp.vec3i(*CELLS), inv_dx_vec(dtype), wp.vec3i(*lo), out],
+                      wp.vec3i(*CELLS), inv_dx_vec(dtype), bc_kind, wp.vec3i(*lo), out],
               device=DEVICE)
     return out.numpy().astype(np.float64)
 
@@ -252,15 +309,17 @@ def run_predictor(u, p, rho, mu, c, implicit, lo, hi, dtype=wp.float64):
 # ---------------------------------------------------------------------------------------------
 # momentum predictor
 # ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("closure", sorted(CLOSURES))
 @pytest.mark.parametrize("implicit", [False, True], ids=["explicit_viscous", "implicit_viscous"])
 @pytest.mark.parametrize("box", ["interior", "outflow"])
 @pytest.mark.parametrize("c", [0, 1, 2])
-def test_predictor_matches_reference(c, box, implicit):
+def test_predictor_matches_reference(c, box, implicit, closure):
     u, p, rho, mu = random_state(100 + c)
     lo, hi = launch_box(c, box)
     stats = _null_stats()
-    ref, S = predictor_ref(u, p, rho, mu, GRAVITY[c], DT, c, lo, hi, implicit, stats)
-    got = run_predictor(u, p, rho, mu, c, implicit, lo, hi)
+    kinds = None if CLOSURES[closure] is None else side_kinds(CLOSURES[closure])
+    ref, S = predictor_ref(u, p, rho, mu, GRAVITY[c], DT, c, lo, hi, implicit, stats, closure_kinds=kinds)
+    got = run_predictor(u, p, rho, mu, c, implicit, lo, hi, closure_kinds=kinds)
     sl = box_slices(lo, hi)
     err = np.abs(got[sl] - ref[sl])
     assert np.all(err <= GAMMA64 * S[sl]), f"max err/S = {np.max(err / S[sl]):.3e}"
@@ -276,14 +335,20 @@ def test_predictor_matches_reference(c, box, implicit):
 def test_predictor_terms_are_resolved_by_tolerance(c):
     """Each physical term is far above the tolerance, so a wrong formula cannot hide in it:
     on the median face every term class is >= 1e-4 S, i.e. ~7e9 times the allowed error
-    GAMMA64 S (and ~13 times the float32 one)."""
+    GAMMA64 S (and ~13 times the float32 one); the wall closure on the median face where it
+    acts (the faces beside a wall or inflow)."""
     u, p, rho, mu = random_state(100 + c)
     lo, hi = launch_box(c, "interior")
     sl = box_slices(lo, hi)
     terms = {}
-    _, S = predictor_ref(u, p, rho, mu, GRAVITY[c], DT, c, lo, hi, False, _null_stats(), terms)
+    _, S = predictor_ref(u, p, rho, mu, GRAVITY[c], DT, c, lo, hi, False, _null_stats(), terms,
+                         closure_kinds=side_kinds("A"))
     for key, t in terms.items():
-        assert np.median(t[sl] / S[sl]) > 1e-4, key
+        ratio = t[sl] / S[sl]
+        if key == "closure":
+            assert np.count_nonzero(ratio) >= CELLS[c] - 1, "the closure acts on the wall rows"
+            ratio = ratio[ratio > 0]
+        assert np.median(ratio) > 1e-4, key
 
 
 def test_predictor_float32():
@@ -298,8 +363,9 @@ def test_predictor_float32():
     g, dt = float(np.float32(GRAVITY[c])), float(np.float32(DT))
     lo, hi = launch_box(c, "interior")
     stats = _null_stats()
-    ref, S = predictor_ref(u, p, rho, mu, g, dt, c, lo, hi, False, stats)
-    got = run_predictor(u, p, rho, mu, c, False, lo, hi, dtype=wp.float32)
+    kinds = side_kinds("A")   # the default second-order wall closure on
+    ref, S = predictor_ref(u, p, rho, mu, g, dt, c, lo, hi, False, stats, closure_kinds=kinds)
+    got = run_predictor(u, p, rho, mu, c, False, lo, hi, dtype=wp.float32, closure_kinds=kinds)
     sl = box_slices(lo, hi)
     err = np.abs(got[sl] - ref[sl])
     assert np.all(err <= GAMMA32 * S[sl]), f"max err/S = {np.max(err / S[sl]):.3e}"
@@ -319,20 +385,18 @@ rng = np.random.default_rng(0)
 A = lambda s: wp.array(rng.uniform(0.5, 1.5, s), dtype=wp.float64, device="cpu")
 c = 0
 out = wp.zeros(g.face_shape(c), dtype=wp.float64, device="cpu")
-wp.launch(predictor_kernel(wp.float64, c, False), dim=(n[0] - 1, n[1], n[2]),
-          inputs=[A(g.face_shape(0)), A(g.face_shape(1)), A(g.face_shape(2)), A(g.cell_shape),
-                  A(g.cell_shape), A(g.cell_shape), 0.0, wp.array([1e-3], dtype=wp.float64, device="cpu"),
-                  wp.vec3i(*n), wp.vec3d(10.0, 1 / 0.07, 1 / 0.13), wp.vec3i(2, 1, 1), out], device="cpu")
+args = [A(g.face_shape(0)), A(g.face_shape(1)), A(g.face_shape(2)), A(g.cell_shape), A(g.cell_shape),
+        A(g.cell_shape), 0.0, wp.array([1e-3], dtype=wp.float64, device="cpu"), wp.vec3i(*n),
+        wp.vec3d(10.0, 1 / 0.07, 1 / 0.13), wp.array([0] * 6, dtype=wp.int32, device="cpu")]
+kernel = predictor_kernel(wp.float64, c, False)
+# interior faces 2..n_c, then the outflow box 1..n_c+1 (as FlowStage launches them)
+wp.launch(kernel, dim=(n[0] - 1, n[1], n[2]), inputs=args + [wp.vec3i(2, 1, 1), out], device="cpu")
+wp.launch(kernel, dim=(n[0] + 1, n[1], n[2]), inputs=args + [wp.vec3i(1, 1, 1), out], device="cpu")
 wp.synchronize()
 print("OK")
 """
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "kernels/momentum.py convection(): the Barton arguments are read before has_up is tested, "
-    "so at(uc, shift(I, d, 2)) reads index n_d+2 (== shape, one past the end) on the last "
-    "interior row along every d != c (and shift(Xh, c, 2) = n_c+3 on a high outflow face); "
-    "the values are discarded but the read is out of bounds (debug-mode assert)"))
 def test_predictor_has_no_out_of_bounds_reads():
     res = subprocess.run([sys.executable, "-c", textwrap.dedent(DEBUG_PROBE)], capture_output=True,
                          text=True, timeout=300, env=dict(os.environ))
@@ -377,10 +441,6 @@ def test_helmholtz_apply_and_residual0(c, box):
     assert np.all(np.abs(r.numpy()[sl] - ref_lap[sl]) <= GAMMA64 * S[sl])
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "kernels/momentum.py helmholtz_inv_diagonal: the docstring promises 1/(rho_f/dt + sum of the "
-    "stencil's neighbour weights) and the comment says the harmonic mu is recomputed, but the "
-    "d != c weights are taken as 2 mu[I]/dx_d^2 instead of (mu_edge(I+e_d) + mu_edge(I))/dx_d^2"))
 def test_helmholtz_inverse_diagonal_is_the_stencil_diagonal():
     c = 0
     _, _, rho, mu = random_state(300)
@@ -479,14 +539,6 @@ def test_poisson_rhs_and_divergence():
 # ---------------------------------------------------------------------------------------------
 # ghost-cell fills
 # ---------------------------------------------------------------------------------------------
-MOVING_WALL = Boundary("wall", velocity=(0.5, -0.25, 0.0))
-SCENES = {
-    # every kind on a low side of one axis and a high side of another
-    "A": Boundaries(x_lo=Inflow((1.0, 0.3, -0.2)), x_hi=Outflow(2.5), y_lo=Wall(), y_hi=FreeSlip(),
-                    z_lo=MOVING_WALL, z_hi=FreeSlip()),
-    "B": Boundaries(x_lo=FreeSlip(), x_hi=Wall(), y_lo=Outflow(-1.5), y_hi=Inflow((0.4, -0.8, 0.6)),
-                    z_lo=Inflow((-0.1, 0.2, 0.9)), z_hi=Outflow(0.75)),
-}
 
 
 def make_scene(boundaries, name="ghosts"):

@@ -20,9 +20,8 @@ from __future__ import annotations
 import logging
 
 import warp as wp
-import warp.utils
 
-from .kernels.linalg import RR, RZ_NEW, PAP, cg_kernels
+from .kernels.linalg import DOT_CHUNK, PAP, RR, RZ_NEW, cg_kernels, dot_kernels
 
 logger = logging.getLogger(__name__)
 
@@ -66,31 +65,41 @@ class ConjugateGradient:
         self._z = wp.zeros(shape, dtype=dtype, device=device)
         self._p = wp.zeros(shape, dtype=dtype, device=device)
         self._Ap = wp.zeros(shape, dtype=dtype, device=device)
-        self.scalars = wp.zeros(8, dtype=dtype, device=device)
+        self.scalars = wp.zeros(8, dtype=wp.float64, device=device)
         self.iteration = wp.zeros(1, dtype=wp.int32, device=device)
         self._active = wp.zeros(1, dtype=wp.int32, device=device)
-        self._sum = wp.zeros(1, dtype=dtype, device=device)
+        self._sum = wp.zeros(1, dtype=wp.float64, device=device)
         (_, self._copy, self._start, self._update_xr, self._next, self._update_p,
          self._mean_remove) = cg_kernels(dtype)
         self._count = float(operator.box[0] * operator.box[1] * operator.box[2])
-        # one-element views of the scalar slots, made once (stable pointers for graph capture)
+        # flat views and one-element slot views, made once (stable pointers for graph capture)
+        self._flat = {id(a): a.flatten() for a in (self.residual, self._z, self._p, self._Ap)}
         self._slots = {k: self.scalars[k:k + 1] for k in (RZ_NEW, RR, PAP)}
+        self._n = self.residual.size
+        self._threads = (self._n + DOT_CHUNK - 1) // DOT_CHUNK
+        self._dot_kernel, self._total_kernel = dot_kernels(dtype)
 
     def _dot(self, a, b, slot: int) -> None:
-        warp.utils.array_inner(a, b, out=self._slots[slot])
+        """scalars[slot] = (a, b) over the whole arrays (zero outside the box)."""
+        self._slots[slot].zero_()
+        wp.launch(self._dot_kernel, dim=self._threads,
+                  inputs=[self._flat[id(a)], self._flat[id(b)], self._n, self._threads, self.scalars, slot],
+                  device=self.device)
 
     def solve(self, x) -> None:
         """Iterate on ``x`` (its box) from the residual already in :attr:`residual`."""
         op, dev = self.op, self.device
         r, z, p = self.residual, self._z, self._p
         if self.singular:
-            warp.utils.array_sum(r, out=self._sum)
+            self._sum.zero_()
+            wp.launch(self._total_kernel, dim=self._threads, inputs=[self._flat[id(r)], self._n, self._threads,
+                                                                     self._sum, 0], device=dev)
             wp.launch(self._mean_remove, dim=op.box, inputs=[r, self._sum, self._count, op.offset], device=dev)
         self.pre.apply(r, z)
         wp.launch(self._copy, dim=op.box, inputs=[z, op.offset, p], device=dev)
         self._dot(r, z, RZ_NEW)
         self._dot(r, r, RR)
-        wp.launch(self._start, dim=1, inputs=[self.scalars, self.dtype(self.rtol), self.max_iter,
+        wp.launch(self._start, dim=1, inputs=[self.scalars, self.rtol, self.max_iter,
                                                self.iteration, self._active], device=dev)
         wp.capture_while(self._active, self._iterate, x=x)
 
