@@ -71,7 +71,7 @@ def test_fixed_dt_over_viscous_limit_is_refused(tmp_path):
     assert proc.returncode == 2
     lines = error_lines(proc)
     # nu = 1e-3, dx = 1.25e-3, walls all round: limit = 0.9 * 2 / (nu * 3 * 4.62 / dx^2) = 2.029e-4 s
-    assert len(lines) == 1 and "time.dt" in lines[0] and "2.029e-04" in lines[0]
+    assert len(lines) == 1 and "time.dt" in lines[0] and "0.0002029 s" in lines[0]
     assert not (tmp_path / "o").exists()
 
 

@@ -299,7 +299,8 @@ class Scene:
                 raise SceneError(
                     "time.dt",
                     f"{t.dt:.4g} s exceeds the explicit viscous limit {limit:.4g} s "
-                    f"(= {self.time.viscous_safety} / (2 nu sum 1/dx^2)); lower dt or use time.viscous='implicit'")
+                    f"(= {self.time.viscous_safety} x 2 / (nu sum_i lambda_i/dx_i^2)); "
+                    f"lower dt or use time.viscous='implicit'")
         if t.dt is not None and t.dt > t.end_time:
             raise SceneError("time.dt", f"{t.dt!r} s is longer than time.end_time {t.end_time!r} s")
 
