@@ -90,8 +90,3 @@ def metrics(sim, p) -> dict:
         "pressure_gradient_rel_error": float(abs(dpdz - dpdz_exact) / dpdz_exact),
     }
 
-
-def slice_field(sim, fields):
-    """w on the plane y = a (x along the first axis, z along the second)."""
-    w = fields["velocity_z"]
-    return "velocity_z_xz_mid", w[:, w.shape[1] // 2, :]

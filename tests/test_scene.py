@@ -50,6 +50,14 @@ def test_fixed_dt_over_the_viscous_limit_names_the_limit():
     scene(liquid=Fluid(1000.0, 1.0), time=TimeControl(end_time=100.0, dt=10.0, viscous="implicit"))
 
 
+def test_fixed_dt_over_the_convective_limit_is_refused():
+    # inflow 2 m/s across dz = 0.25 m: limit = cfl 0.5 * 0.25 / 2 = 0.0625 s
+    with pytest.raises(SceneError) as err:
+        scene(boundaries=Boundaries(z_lo=Inflow((0.0, 0.0, 2.0)), z_hi=Outflow(0.0)),
+              time=TimeControl(end_time=10.0, dt=0.1, viscous="implicit"))
+    assert err.value.field == "time.dt" and "0.0625" in str(err.value)
+
+
 def test_pressure_outlet_flag():
     assert not scene().boundaries.has_pressure_outlet
     assert scene(boundaries=Boundaries(z_hi=Outflow(0.0))).boundaries.has_pressure_outlet

@@ -301,6 +301,14 @@ class Scene:
                     f"{t.dt:.4g} s exceeds the explicit viscous limit {limit:.4g} s "
                     f"(= {self.time.viscous_safety} x 2 / (nu sum_i lambda_i/dx_i^2)); "
                     f"lower dt or use time.viscous='implicit'")
+        if t.dt is not None:
+            # the convective limit at the start: the boundary velocities are the only ones known
+            rate = sum(max(abs(self.boundaries.by_side(2 * a + h).velocity[a]) for h in (0, 1)) / d
+                       for a, d in enumerate(self.spacing()))
+            if rate > 0 and t.dt * rate > t.cfl:
+                raise SceneError(
+                    "time.dt", f"{t.dt:.4g} s exceeds the convective limit {t.cfl / rate:.4g} s "
+                               f"(= cfl {t.cfl} / sum_i |u_i|/dx_i with the boundary velocities)")
         if t.dt is not None and t.dt > t.end_time:
             raise SceneError("time.dt", f"{t.dt!r} s is longer than time.end_time {t.end_time!r} s")
 
