@@ -29,6 +29,7 @@ def _source_tree_kernels() -> None:
     module = _ilu.module_from_spec(spec)
     _sys.modules["warpvofdp.kernels"] = module
     spec.loader.exec_module(module)
+    globals()["kernels"] = module
 
 
 _source_tree_kernels()

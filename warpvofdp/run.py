@@ -99,7 +99,7 @@ def run_case(case_path: str, overrides: dict[str, str] | None = None, out_dir: p
     rerun = None
     if rrd:
         from .rerun_log import RerunLogger
-        rerun = RerunLogger(out_dir / f"{scene.name}.rrd", application_id=f"warpvofdp/{scene.name}")
+        rerun = RerunLogger(out_dir / f"{scene.name}.rrd", application_id=f"warpvofdp_{scene.name}")
 
     def on_sync(status, rows):
         writer.append_diagnostics(rows)
