@@ -100,11 +100,19 @@ def _run(args) -> int:
         from .progress import ProgressLine
 
         progress = ProgressLine(scene.time.end_time)
+    from .solver import SimulationDiverged
+
     try:
         summary = run_case(args.case, overrides, args.out, args.device, args.end_time, rrd=not args.no_rrd,
                            progress=progress)
     except InputError as exc:
         return _input_error(str(exc))
+    except SimulationDiverged as exc:
+        print(f"error: {exc} (the output written so far is readable)", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("interrupted: the output written so far is readable", file=sys.stderr)
+        return 130
     finally:
         if progress is not None:
             progress.close()
