@@ -132,3 +132,29 @@ def record_kernel(real):
         rows[r, 9] = wp.float64(0.5) * acc[ACC_SPEED2] / num_cells
 
     return record_diagnostics
+
+
+@functools.cache
+def window_change_kernel(real):
+    @wp.kernel(enable_backward=False, module="unique")
+    def change_since_reference(u: wp.array3d(dtype=real), u_ref: wp.array3d(dtype=real), offset: wp.vec3i,
+                               length_k: int, sums: wp.array(dtype=wp.float64)):
+        """sums[0] += |u - u_ref|^2, sums[1] += |u|^2 over a box, then u_ref = u.
+
+        One thread per (i, j) line (launch dim = box[0:2]); run at host syncs only."""
+        ti, tj = wp.tid()
+        i = ti + offset[0]
+        j = tj + offset[1]
+        d2 = wp.float64(0.0)
+        s2 = wp.float64(0.0)
+        for t in range(length_k):
+            k = t + offset[2]
+            v = wp.float64(u[i, j, k])
+            d = v - wp.float64(u_ref[i, j, k])
+            d2 += d * d
+            s2 += v * v
+            u_ref[i, j, k] = u[i, j, k]
+        wp.atomic_add(sums, 0, d2)
+        wp.atomic_add(sums, 1, s2)
+
+    return change_since_reference

@@ -156,7 +156,9 @@ class TimeControl:
     limit ``viscous_safety`` / (2 nu sum 1/dx_i^2), capped by ``dt_max``.
     ``viscous`` picks explicit (the paper) or implicit (backward Euler, CG)
     treatment of the viscous stress.  ``steady_tol`` [1/s], when set, ends
-    the run once ||u^{n+1}-u^n|| / (||u^{n+1}|| dt) falls below it.
+    the run once ||u - u_ref|| / (||u|| (t - t_ref)) falls below it, u_ref the
+    field at the previous host sync (a window of ``output.sync_interval``
+    steps, so that float32 round-off, ~1e-7/dt per step, does not mask it).
     """
 
     end_time: float

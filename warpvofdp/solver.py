@@ -25,7 +25,7 @@ import warp as wp
 from .flow import FlowStage
 from .grid import Grid
 from .kernels.diagnostics import (ACC_CHANGE2, ACC_MAXU0, ACC_SPEED2, DIAGNOSTIC_NAMES, NUM_ACC,
-                                  record_kernel, reduction_kernels, timestep_kernel)
+                                  record_kernel, reduction_kernels, timestep_kernel, window_change_kernel)
 from .scene import Scene
 
 logger = logging.getLogger(__name__)
@@ -45,6 +45,7 @@ class RunStatus:
     step: int = 0
     dt: float = 0.0
     change_rate: float = math.inf
+    window_change_rate: float = math.inf
     pressure_iterations: int = 0
     steady: bool = False
     wall_time_s: float = 0.0
@@ -93,6 +94,16 @@ class Simulation:
         self._inv_dx64 = wp.types.vector(3, wp.float64)(*[1.0 / d for d in self.grid.spacing])
         self._graph = None
         self.status = RunStatus()
+        # steady-state test over a window of steps (allocated only when the scene asks for it):
+        # the per-step change of a float32 field has a round-off floor ~1e-7/dt, which at the
+        # explicit viscous dt of the paper's duct (5e-5 s) is already 2e-3 1/s
+        self._u_ref = None
+        if t.steady_tol is not None:
+            with wp.ScopedDevice(dev):
+                self._u_ref = [wp.clone(u) for u in self.flow.u]
+                self._window_sums = wp.zeros(2, dtype=wp.float64)
+            self._window_kernel = window_change_kernel(self.real)
+            self._window_t0 = 0.0
 
     # ---- one step, device only --------------------------------------------------------------
     def _reduce_box(self, a, offset, box, sum_slot, max_slot) -> None:
@@ -154,6 +165,19 @@ class Simulation:
         self.row.zero_()
         return rows
 
+    def window_change_rate(self, time: float) -> float:
+        """||u - u_ref|| / (||u|| (t - t_ref)) [1/s] since the last call; then u_ref = u (a host sync)."""
+        self._window_sums.zero_()
+        for c in range(3):
+            offset, box = self.flow.boxes[c]
+            wp.launch(self._window_kernel, dim=(box[0], box[1]),
+                      inputs=[self.flow.u[c], self._u_ref[c], wp.vec3i(*offset), box[2], self._window_sums],
+                      device=self.device)
+        d2, s2 = self._window_sums.numpy()
+        span = time - self._window_t0
+        self._window_t0 = time
+        return math.sqrt(d2 / s2) / span if s2 > 0 and span > 0 else math.inf
+
     # ---- the loop ---------------------------------------------------------------------------
     def run(self, on_sync: Callable[[RunStatus, np.ndarray], None] | None = None,
             on_output: Callable[[RunStatus], None] | None = None) -> RunStatus:
@@ -186,7 +210,9 @@ class Simulation:
             status.last_row = last
             status.wall_time_s = wallclock.perf_counter() - start
             tol = scene.time.steady_tol
-            status.steady = tol is not None and status.step > 1 and status.change_rate < tol
+            if tol is not None:
+                status.window_change_rate = self.window_change_rate(status.time)
+                status.steady = status.step > 1 and status.window_change_rate < tol
             if on_sync:
                 on_sync(status, rows)
             done = status.time >= end * (1 - 1e-12) or status.steady or status.dt <= 0.0
@@ -199,8 +225,8 @@ class Simulation:
         wp.synchronize_device(self.device)
         status.wall_time_s = wallclock.perf_counter() - start
         if status.steady:
-            logger.info("steady state at t = %.4g s (change rate %.3g 1/s < %.3g)", status.time,
-                        status.change_rate, scene.time.steady_tol)
+            logger.info("steady state at t = %.4g s (change rate %.3g 1/s over the last sync window < %.3g)",
+                        status.time, status.window_change_rate, scene.time.steady_tol)
         return status
 
     def fields(self) -> dict[str, np.ndarray]:
