@@ -129,7 +129,10 @@ def run_case(case_path: str, overrides: dict[str, str] | None = None, out_dir: p
         "case": scene.name, "device": device, "precision": scene.numerics.precision,
         "grid": list(scene.domain.cells), "cells": cells, "steps": status.step,
         "end_time": status.time, "steady": status.steady, "wall_time_s": status.wall_time_s,
-        "cell_steps_per_s": cells * status.step / status.wall_time_s if status.wall_time_s > 0 else None,
+        "startup_s": status.startup_s,
+        # throughput over the steps after the first, which carries compilation and graph capture
+        "cell_steps_per_s": (cells * (status.step - 1) / (status.wall_time_s - status.startup_s)
+                             if status.step > 1 and status.wall_time_s > status.startup_s else None),
         "mean_pressure_iterations": _mean_column(writer, "pressure_iterations"),
         "viscous": scene.time.viscous, "parameters": vars(p), "metrics": metrics,
         "warp_version": wp.config.version, "warpvofdp_version": __version__,

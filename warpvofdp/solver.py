@@ -49,6 +49,7 @@ class RunStatus:
     pressure_iterations: int = 0
     steady: bool = False
     wall_time_s: float = 0.0
+    startup_s: float = 0.0
     last_row: dict = field(default_factory=dict)
 
 
@@ -203,6 +204,9 @@ class Simulation:
                 bad = DIAGNOSTIC_NAMES[int(np.where(~np.isfinite(rows).all(axis=0))[0][0])]
                 raise SimulationDiverged(f"non-finite {bad} at step {int(rows[-1, 0])}: the run diverged "
                                          f"(check the time step limits and the boundary conditions)")
+            if status.step == 0:
+                # the first step carries kernel compilation / module loads and graph capture
+                status.startup_s = wallclock.perf_counter() - start
             last = dict(zip(DIAGNOSTIC_NAMES, rows[-1]))
             status.time, status.step, status.dt = last["time"], int(last["step"]), last["dt"]
             status.change_rate = last["change_rate"]
