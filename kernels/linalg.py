@@ -129,4 +129,13 @@ def cg_kernels(real):
         k = tk + offset[2]
         r[i, j, k] = r[i, j, k] - real(total[0] / count)
 
-    return jacobi, copy_box, start, update_xr, next_direction_scalars, update_p, box_mean_remove
+    @wp.kernel(enable_backward=False, module="unique")
+    def add_box(src: wp.array3d(dtype=real), offset: wp.vec3i, dst: wp.array3d(dtype=real)):
+        """dst += src on the box."""
+        ti, tj, tk = wp.tid()
+        i = ti + offset[0]
+        j = tj + offset[1]
+        k = tk + offset[2]
+        dst[i, j, k] = dst[i, j, k] + src[i, j, k]
+
+    return jacobi, copy_box, start, update_xr, next_direction_scalars, update_p, box_mean_remove, add_box

@@ -24,6 +24,7 @@ from .grid import Grid
 from .kernels.boundary import pressure_ghost_kernel, scalar_ghost_kernel, velocity_ghost_kernel
 from .kernels.common import BC_CODES
 from .kernels.momentum import correction_kernel, helmholtz_kernels, predictor_kernel
+from .kernels.linalg import cg_kernels
 from .kernels.pressure import poisson_kernels
 from .linear import ConjugateGradient, JacobiPreconditioner, SlabJacobiPreconditioner
 from .scene import Scene
@@ -115,24 +116,6 @@ class HelmholtzOperator:
                   device=self.device)
 
 
-@wp.kernel(enable_backward=False)
-def _add_box_f32(src: wp.array3d(dtype=wp.float32), offset: wp.vec3i, dst: wp.array3d(dtype=wp.float32)):
-    ti, tj, tk = wp.tid()
-    i = ti + offset[0]
-    j = tj + offset[1]
-    k = tk + offset[2]
-    dst[i, j, k] = dst[i, j, k] + src[i, j, k]
-
-
-@wp.kernel(enable_backward=False)
-def _add_box_f64(src: wp.array3d(dtype=wp.float64), offset: wp.vec3i, dst: wp.array3d(dtype=wp.float64)):
-    ti, tj, tk = wp.tid()
-    i = ti + offset[0]
-    j = tj + offset[1]
-    k = tk + offset[2]
-    dst[i, j, k] = dst[i, j, k] + src[i, j, k]
-
-
 class FlowStage:
     """Device state and kernels of the liquid flow; see the module docstring.
 
@@ -161,7 +144,7 @@ class FlowStage:
         self._predict = [predictor_kernel(real, c, self.implicit_viscous, second_order_walls) for c in range(3)]
         self._correct = [correction_kernel(real, c) for c in range(3)]
         self._rhs, _, _, self._add_increment, _ = poisson_kernels(real)
-        self._add_box = _add_box_f32 if real == wp.float32 else _add_box_f64
+        self._add_box = cg_kernels(real)[7]
 
         num = scene.numerics
         self.poisson = PoissonOperator(grid, self.bc, self.rho, real, device)

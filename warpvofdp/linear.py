@@ -70,7 +70,7 @@ class ConjugateGradient:
         self._active = wp.zeros(1, dtype=wp.int32, device=device)
         self._sum = wp.zeros(1, dtype=wp.float64, device=device)
         (_, self._copy, self._start, self._update_xr, self._next, self._update_p,
-         self._mean_remove) = cg_kernels(dtype)
+         self._mean_remove, _) = cg_kernels(dtype)
         self._count = float(operator.box[0] * operator.box[1] * operator.box[2])
         # flat views and one-element slot views, made once (stable pointers for graph capture)
         self._flat = {id(a): a.flatten() for a in (self.residual, self._z, self._p, self._Ap)}

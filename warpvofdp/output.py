@@ -87,11 +87,12 @@ def _attr_value(value: Any) -> Any:
     return value
 
 
-def _atomic_write_text(path: pathlib.Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file in the same folder + rename."""
+def atomic_write_text(path: pathlib.Path, text: str) -> None:
+    """Write ``text`` to ``path`` via a temporary file in the same folder + rename:
+    a crash mid-write never leaves a truncated file behind."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
             f.write(text)
         os.replace(tmp, path)
     except BaseException:
@@ -218,7 +219,7 @@ class RunWriter:
         _append(self._times, np.array([float(time)]))
         self._file.flush()
         self._snapshots.append((label, float(time), {n: a.dtype for n, a in arrays.items()}))
-        _atomic_write_text(self.xdmf_path, self._xdmf())
+        atomic_write_text(self.xdmf_path, self._xdmf())
         logger.debug("snapshot %s at t = %g s (step %d): %s", label, time, step, list(arrays))
 
     def _xdmf(self) -> str:
@@ -273,6 +274,6 @@ def write_summary(out_dir: pathlib.Path, summary: dict) -> pathlib.Path:
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / "summary.json"
-    _atomic_write_text(path, json.dumps(summary, indent=2, default=_json_default) + "\n")
+    atomic_write_text(path, json.dumps(summary, indent=2, default=_json_default) + "\n")
     logger.info("wrote %s", path)
     return path

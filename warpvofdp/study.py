@@ -26,30 +26,16 @@ import logging
 import math
 import os
 import pathlib
-import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
+
+from .output import atomic_write_text
 
 logger = logging.getLogger(__name__)
 
 #: Leading columns of study.csv; metric columns follow, sorted by name.
 BASE_COLUMNS = ("resolution", "cells", "steps", "wall_time_s")
 ERROR_SUFFIX = "_error"
-
-
-def _atomic_write_text(path: pathlib.Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file and ``os.replace``.
-
-    A crash mid-write never leaves a truncated file behind.
-    """
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        pathlib.Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _valid_error(e: Any) -> float | None:
@@ -299,7 +285,7 @@ def run_study(
             "resolution %d: %s cells, %s steps, %.3g s",
             r, row.get("cells"), row.get("steps"), float(row.get("wall_time_s", math.nan)),
         )
-        _atomic_write_text(out_dir / "study.csv", _csv_text(rows, _metric_names(rows)))
+        atomic_write_text(out_dir / "study.csv", _csv_text(rows, _metric_names(rows)))
 
     orders = {
         name: observed_orders(res, [row["metrics"].get(name) for row in rows])
@@ -311,7 +297,7 @@ def run_study(
             "observed order of %s: fit %.4g, pairwise %s",
             name, od["fit"], ", ".join(f"{p:.4g}" for p in od["pairwise"]) or "-",
         )
-    _atomic_write_text(
+    atomic_write_text(
         out_dir / "study_orders.json",
         json.dumps(_json_safe(orders), indent=2, allow_nan=False) + "\n",
     )
