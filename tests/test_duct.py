@@ -45,3 +45,28 @@ def test_duct_converges_at_second_order(tmp_path):
     fine = duct(tmp_path, 16)["metrics"]["l2_rel_error"]
     order = math.log(coarse / fine) / math.log(2.0)
     assert order >= 1.8, f"observed L2 order {order:.2f}"
+
+
+def test_steady_state_does_not_depend_on_the_viscous_time_scheme(tmp_path):
+    """Explicit (paper) and implicit (backward Euler + deferred wall closure) viscosity must reach
+    the same discrete steady state: both satisfy the same steady equations.
+
+    Tolerance: the run stops when the change rate is below steady_tol = 1e-4 1/s; the slowest
+    viscous mode decays at nu 2 (pi/2a)^2 ~ 49 1/s, so the transient left is below
+    1e-4/49 ~ 2e-6 of |w|; the solvers stop at a relative residual of 1e-6; float32 round-off
+    is ~1e-7 |w|.  A bound of 1e-5 max|w| covers these with a margin of ~3.
+    """
+    import h5py
+    import numpy as np
+
+    finals = []
+    for scheme in ("implicit", "explicit"):
+        s = duct(tmp_path / scheme, 8, viscous=scheme)
+        assert s["steady"], scheme
+        with h5py.File(tmp_path / scheme / "n8" / "duct_flow.h5") as f:
+            last = sorted(k for k in f["fields"] if k != "times")[-1]
+            finals.append({n: f["fields"][last][n][()] for n in ("velocity_z", "pressure")})
+    w_imp, w_exp = finals[0]["velocity_z"], finals[1]["velocity_z"]
+    assert np.abs(w_imp - w_exp).max() <= 1e-5 * np.abs(w_imp).max()
+    p_imp, p_exp = finals[0]["pressure"], finals[1]["pressure"]
+    assert np.abs(p_imp - p_exp).max() <= 1e-5 * np.abs(p_imp).max()
