@@ -38,6 +38,22 @@ def dot_kernels(real):
         wp.atomic_add(out, slot, s)
 
     @wp.kernel(enable_backward=False, module="unique")
+    def dot_and_norm(a: wp.array(dtype=real), b: wp.array(dtype=real), n: int, threads: int,
+                     out: wp.array(dtype=wp.float64), slot_ab: int, slot_aa: int):
+        """out[slot_ab] += (a, b) and out[slot_aa] += (a, a) in one pass."""
+        t = wp.tid()
+        s = wp.float64(0.0)
+        q = wp.float64(0.0)
+        for j in range(DOT_CHUNK):
+            idx = t + j * threads
+            if idx < n:
+                x = wp.float64(a[idx])
+                s += x * wp.float64(b[idx])
+                q += x * x
+        wp.atomic_add(out, slot_ab, s)
+        wp.atomic_add(out, slot_aa, q)
+
+    @wp.kernel(enable_backward=False, module="unique")
     def total(a: wp.array(dtype=real), n: int, threads: int, out: wp.array(dtype=wp.float64), slot: int):
         t = wp.tid()
         s = wp.float64(0.0)
@@ -47,7 +63,7 @@ def dot_kernels(real):
                 s += wp.float64(a[idx])
         wp.atomic_add(out, slot, s)
 
-    return dot, total
+    return dot, dot_and_norm, total
 
 
 @functools.cache
@@ -72,7 +88,10 @@ def cg_kernels(real):
     @wp.kernel(enable_backward=False, module="unique")
     def start(scalars: wp.array(dtype=wp.float64), rtol: wp.float64, max_iter: int,
               iteration: wp.array(dtype=wp.int32), active: wp.array(dtype=wp.int32)):
-        """After rz = (r, z) and rr0 = (r, r) of the initial residual."""
+        """After rz = (r, z) and rr0 = (r, r) of the initial residual.
+
+        Invariant: PAP, RZ_NEW and RR are zero when an iteration starts (set here and in
+        next_direction_scalars), so the dot kernels accumulate without a memset."""
         scalars[RZ] = scalars[RZ_NEW]
         scalars[RR0] = scalars[RR]
         scalars[THRESHOLD] = rtol * rtol * scalars[RR]
@@ -81,6 +100,11 @@ def cg_kernels(real):
         if scalars[RR] > wp.float64(0.0) and max_iter > 0:
             go = 1
         active[0] = go
+        # the accumulation slots start each iteration at zero
+        scalars[PAP] = wp.float64(0.0)
+        scalars[RZ_NEW] = wp.float64(0.0)
+        if go == 1:  # (RR stays readable when nothing is to be done)
+            scalars[RR] = wp.float64(0.0)
 
     @wp.kernel(enable_backward=False, module="unique")
     def update_xr(x: wp.array3d(dtype=real), r: wp.array3d(dtype=real), p: wp.array3d(dtype=real),
@@ -108,6 +132,10 @@ def cg_kernels(real):
         go = 0
         if it < max_iter and scalars[RR] > scalars[THRESHOLD]:
             go = 1
+        if go == 1:  # keep RR of the last iteration readable after the loop
+            scalars[RR] = wp.float64(0.0)
+        scalars[PAP] = wp.float64(0.0)
+        scalars[RZ_NEW] = wp.float64(0.0)
         active[0] = go
 
     @wp.kernel(enable_backward=False, module="unique")

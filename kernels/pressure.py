@@ -119,24 +119,39 @@ def slab_kernels(real, axis: int):
         wp.atomic_add(coarse, I[axis] - 1, wp.float64(at(r, I)))
 
     @wp.kernel(enable_backward=False, module="unique")
-    def slab_solve(diag: wp.array(dtype=wp.float64), upper: wp.array(dtype=wp.float64), m: int, singular: int,
-                   work: wp.array(dtype=wp.float64), coarse: wp.array(dtype=wp.float64)):
-        """Thomas algorithm, in place on ``coarse``; one thread (m = number of slabs).
+    def slab_factor(diag: wp.array(dtype=wp.float64), upper: wp.array(dtype=wp.float64), m: int, singular: int,
+                    work: wp.array(dtype=wp.float64), inv_pivot: wp.array(dtype=wp.float64)):
+        """LU factors of the tridiagonal slab operator (Thomas), once per setup; one thread.
 
         For a singular (all-Neumann) problem the first slab is pinned by
         doubling its diagonal, which keeps the preconditioner SPD."""
-        d0 = diag[0]
+        b = diag[0]
         if singular == 1:
-            d0 = d0 + diag[0]
-        b = d0
-        coarse[0] = coarse[0] / b
+            b = b + diag[0]
+        inv_pivot[0] = wp.float64(1.0) / b
         for k in range(1, m):
-            work[k] = upper[k - 1] / b
-            b = diag[k] - upper[k - 1] * work[k]
-            coarse[k] = (coarse[k] - upper[k - 1] * coarse[k - 1]) / b
+            w = upper[k - 1] / b
+            work[k] = w
+            b = diag[k] - upper[k - 1] * w
+            inv_pivot[k] = wp.float64(1.0) / b
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def slab_solve(upper: wp.array(dtype=wp.float64), work: wp.array(dtype=wp.float64),
+                   inv_pivot: wp.array(dtype=wp.float64), m: int, coarse: wp.array(dtype=wp.float64)):
+        """Forward and back substitution in place on ``coarse``; one thread.
+
+        The running value is carried in a register, so the only memory
+        accesses are independent loads and stores (no load-after-store chain)."""
+        y = coarse[0] * inv_pivot[0]
+        coarse[0] = y
+        for k in range(1, m):
+            y = (coarse[k] - upper[k - 1] * y) * inv_pivot[k]
+            coarse[k] = y
+        x = y
         for kk in range(1, m):
             k = m - 1 - kk
-            coarse[k] = coarse[k] - work[k + 1] * coarse[k + 1]
+            x = coarse[k] - work[k + 1] * x
+            coarse[k] = x
 
     @wp.kernel(enable_backward=False, module="unique")
     def jacobi_plus_slab(r: wp.array3d(dtype=real), inv_diag: wp.array3d(dtype=real),
@@ -146,4 +161,4 @@ def slab_kernels(real, axis: int):
         I = wp.vec3i(ti + 1, tj + 1, tk + 1)
         put(z, I, at(r, I) * at(inv_diag, I) + real(coarse[I[axis] - 1]))
 
-    return slab_assemble, slab_restrict, slab_solve, jacobi_plus_slab
+    return slab_assemble, slab_factor, slab_restrict, slab_solve, jacobi_plus_slab

@@ -327,3 +327,21 @@ def test_slab_preconditioner_is_the_two_level_formula(case):
     coarse = np.abs(np.linalg.solve(G, r.sum(axis=(0, 1))))
     tol = np.linalg.cond(G) * 64 * EPS64 * coarse.max() + 2 * EPS64 * np.abs(r * inv_diag)
     assert np.all(np.abs(interior(z.numpy()) - expected) <= tol)
+
+
+@pytest.mark.parametrize("preconditioner", PRECONDITIONERS)
+def test_repeated_solves_are_independent(preconditioner):
+    """The solver keeps its scalars on the device across solves (one per time step), so nothing
+    of one solve may leak into the next.  The second right-hand side is the first times 2^-40:
+    every floating-point operation of the solve then scales exactly (a power of two), so the
+    iteration count must repeat and the iterate must be the first times 2^-40, bit for bit.
+    A leftover (r, r) of the first solve (~rtol^2 |b|^2 = 1e-16 |b|^2) would swamp the second's
+    initial (r, r) (2^-80 |b|^2 ~ 8e-25 |b|^2) and stop it early."""
+    cells = (8, 8, 12)
+    s = build(cells, OUTFLOW_TOP, preconditioner, 1e-8)
+    b = apply_with_ghosts(s, exact_pressure(s.grid, K_DIRICHLET, P0), homogeneous=False) + lift(s)
+    scale = 2.0 ** -40
+    x1, it1, rel1, _ = solve(s, b)
+    x2, it2, rel2, _ = solve(s, b * scale)
+    assert it1 == it2 and rel1 == rel2
+    assert np.array_equal(x1 * scale, x2)

@@ -72,19 +72,23 @@ class ConjugateGradient:
         (_, self._copy, self._start, self._update_xr, self._next, self._update_p,
          self._mean_remove, _) = cg_kernels(dtype)
         self._count = float(operator.box[0] * operator.box[1] * operator.box[2])
-        # flat views and one-element slot views, made once (stable pointers for graph capture)
+        # flat views, made once (stable pointers for graph capture)
         self._flat = {id(a): a.flatten() for a in (self.residual, self._z, self._p, self._Ap)}
-        self._slots = {k: self.scalars[k:k + 1] for k in (RZ_NEW, RR, PAP)}
         self._n = self.residual.size
         self._threads = (self._n + DOT_CHUNK - 1) // DOT_CHUNK
-        self._dot_kernel, self._total_kernel = dot_kernels(dtype)
+        self._dot_kernel, self._dot_norm_kernel, self._total_kernel = dot_kernels(dtype)
 
     def _dot(self, a, b, slot: int) -> None:
-        """scalars[slot] = (a, b) over the whole arrays (zero outside the box)."""
-        self._slots[slot].zero_()
+        """scalars[slot] += (a, b) over the whole arrays (zero outside the box; the slot is zero)."""
         wp.launch(self._dot_kernel, dim=self._threads,
                   inputs=[self._flat[id(a)], self._flat[id(b)], self._n, self._threads, self.scalars, slot],
                   device=self.device)
+
+    def _dot_rz_rr(self) -> None:
+        """scalars[RZ_NEW] += (r, z), scalars[RR] += (r, r) in one pass."""
+        wp.launch(self._dot_norm_kernel, dim=self._threads,
+                  inputs=[self._flat[id(self.residual)], self._flat[id(self._z)], self._n, self._threads,
+                          self.scalars, RZ_NEW, RR], device=self.device)
 
     def solve(self, x) -> None:
         """Iterate on ``x`` (its box) from the residual already in :attr:`residual`."""
@@ -97,8 +101,8 @@ class ConjugateGradient:
             wp.launch(self._mean_remove, dim=op.box, inputs=[r, self._sum, self._count, op.offset], device=dev)
         self.pre.apply(r, z)
         wp.launch(self._copy, dim=op.box, inputs=[z, op.offset, p], device=dev)
-        self._dot(r, z, RZ_NEW)
-        self._dot(r, r, RR)
+        self.scalars.zero_()  # the last solve left its final (r, r) readable in RR
+        self._dot_rz_rr()
         wp.launch(self._start, dim=1, inputs=[self.scalars, self.rtol, self.max_iter,
                                                self.iteration, self._active], device=dev)
         wp.capture_while(self._active, self._iterate, x=x)
@@ -110,8 +114,7 @@ class ConjugateGradient:
         self._dot(p, Ap, PAP)
         wp.launch(self._update_xr, dim=op.box, inputs=[x, r, p, Ap, self.scalars, op.offset], device=dev)
         self.pre.apply(r, z)
-        self._dot(r, z, RZ_NEW)
-        self._dot(r, r, RR)
+        self._dot_rz_rr()
         wp.launch(self._next, dim=1, inputs=[self.scalars, self.max_iter, self.iteration, self._active], device=dev)
         wp.launch(self._update_p, dim=op.box, inputs=[p, z, self.scalars, op.offset], device=dev)
 
@@ -146,8 +149,9 @@ class SlabJacobiPreconditioner(JacobiPreconditioner):
         self._diag = wp.zeros(self.m, dtype=wp.float64, device=device)
         self._upper = wp.zeros(self.m, dtype=wp.float64, device=device)
         self._work = wp.zeros(self.m, dtype=wp.float64, device=device)
+        self._inv_pivot = wp.zeros(self.m, dtype=wp.float64, device=device)
         self._coarse = wp.zeros(self.m, dtype=wp.float64, device=device)
-        self._assemble, self._restrict, self._solve, self._apply = slab_kernels(dtype, axis)
+        self._assemble, self._factor, self._restrict, self._solve, self._apply = slab_kernels(dtype, axis)
 
     def setup(self) -> None:
         super().setup()
@@ -157,11 +161,13 @@ class SlabJacobiPreconditioner(JacobiPreconditioner):
         wp.launch(self._assemble, dim=op.box,
                   inputs=[op.rho, op.inv_dx, wp.vec3i(*op.box), self.bc_kind, self._diag, self._upper],
                   device=self.device)
+        wp.launch(self._factor, dim=1, inputs=[self._diag, self._upper, self.m, self.singular, self._work,
+                                               self._inv_pivot], device=self.device)
 
     def apply(self, r, z) -> None:
         op, dev = self.operator, self.device
         self._coarse.zero_()
         wp.launch(self._restrict, dim=op.box, inputs=[r, self._coarse], device=dev)
-        wp.launch(self._solve, dim=1, inputs=[self._diag, self._upper, self.m, self.singular, self._work,
-                                              self._coarse], device=dev)
+        wp.launch(self._solve, dim=1, inputs=[self._upper, self._work, self._inv_pivot, self.m, self._coarse],
+                  device=dev)
         wp.launch(self._apply, dim=op.box, inputs=[r, self.inv_diag, self._coarse, z], device=dev)
