@@ -70,3 +70,14 @@ def test_steady_state_does_not_depend_on_the_viscous_time_scheme(tmp_path):
     assert np.abs(w_imp - w_exp).max() <= 1e-5 * np.abs(w_imp).max()
     p_imp, p_exp = finals[0]["pressure"], finals[1]["pressure"]
     assert np.abs(p_imp - p_exp).max() <= 1e-5 * np.abs(p_imp).max()
+
+
+@pytest.mark.slow
+def test_paper_grid_meets_the_paper_and_the_goal(tmp_path):
+    """The paper's 40 x 40 x 100 grid (~4 min on one CPU core): the paper reports a maximum
+    relative error of 1.6 %; the goal set for this code is 1.0 %.  The second-order error
+    model of this file's docstring, with the constant measured at N = 10 and 20 (~1.3 (dx/a)^2),
+    predicts 0.08 % here, so 1.0 % is a bound with a wide margin, not a fit."""
+    s = run_case(DUCT, {"resolution": "40"}, tmp_path / "n40", device="cpu", rrd=False)
+    assert s["steady"]
+    assert s["metrics"]["max_rel_error"] <= 0.010
