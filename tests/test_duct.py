@@ -1,20 +1,17 @@
-"""The paper's square-duct verification (eq. 17) on coarse grids, and its observed order.
+"""The paper's square-duct verification (eq. 17) on coarse grids, and its observed orders.
 
-Error model, for the central-plane profile w/<w> of the steady solution:
+Error model, for the central-plane profile w/<w> of the steady solution (N cells across
+the duct, dx/a = 2/N):
 
-- away from the walls the 7-point viscous operator and the ghost-cell
-  no-slip condition are second-order: the L2 error over the plane behaves as
-  C2 (dx/a)^2;
-- in the wall cell the ghost condition w_g = -w_1 puts the discrete wall
-  dx^2/(8a) outside the real one (exact for a parabola: the discrete
-  solution is the parabola through -s and 2a+s with s(2a+s) = (dx/2)^2), so
-  the *relative* error there is first-order, about dx/(4a) = 1/(2N).
-
-The constants used below come from those estimates, not from a fit to this
-code's output: at N = 8 (dx/a = 0.25) the wall-cell estimate is 1/16 = 6.2 %,
-and the L2 error, whose leading term is the O(dx^2) interior error with a
-coefficient of order (dx/a)^2 (a curvature scale of one half-width), must lie
-below (dx/a)^2 = 6.2 %.
+- with the default second-order no-slip closure (quadratic ghost) the scheme is second
+  order everywhere: max and L2 errors behave as C (dx/a)^2, with C of order one (the
+  profile's curvature scale is the half-width a), so (dx/a)^2 bounds both;
+- with the classic linear ghost w_g = -w_1 the discrete wall lies dx^2/(8a) outside the
+  real one (exact for a parabola: the discrete solution is the parabola through -s and
+  2a+s with s(2a+s) = (dx/2)^2), so the *relative* error in the wall cell is first order,
+  about dx/(4a) = 1/(2N) asymptotically, while the L2 error stays second order (the
+  README's table: 1.6 % at N = 40, the paper's figure; at N = 10..20 the opposite-signed
+  O(dx^2) term still masks the first-order one, so no rate is asserted for it here).
 """
 import math
 
@@ -35,8 +32,8 @@ def test_coarse_duct_matches_eq17(tmp_path):
     m = s["metrics"]
     assert s["steady"], "the duct must reach its steady state before end_time"
     dx_a = 2.0 / 8
-    assert m["l2_rel_error"] < dx_a**2          # second-order interior estimate, 6.25 %
-    assert m["max_rel_error"] < 1.0 / (2 * 8)   # first-order wall-cell estimate, 6.25 %
+    assert m["l2_rel_error"] < dx_a**2    # second-order estimate, 6.25 %
+    assert m["max_rel_error"] < dx_a**2
 
 
 
@@ -76,7 +73,7 @@ def test_steady_state_does_not_depend_on_the_viscous_time_scheme(tmp_path):
 def test_paper_grid_meets_the_paper_and_the_goal(tmp_path):
     """The paper's 40 x 40 x 100 grid (~4 min on one CPU core): the paper reports a maximum
     relative error of 1.6 %; the goal set for this code is 1.0 %.  The second-order error
-    model of this file's docstring, with the constant measured at N = 10 and 20 (~1.3 (dx/a)^2),
+    model of this file's docstring, with the constant measured at N = 10 and 20 (~0.33 (dx/a)^2),
     predicts 0.08 % here, so 1.0 % is a bound with a wide margin, not a fit."""
     s = run_case(DUCT, {"resolution": "40"}, tmp_path / "n40", device="cpu", rrd=False)
     assert s["steady"]
