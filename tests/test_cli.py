@@ -49,6 +49,15 @@ def test_bad_value_exits_2_naming_the_field(tmp_path, setting, field):
     assert not out.exists(), "no output may be left behind by a rejected input"
 
 
+@pytest.mark.parametrize("device", ["gpu", "cuda:x"])
+def test_unknown_device_exits_2(tmp_path, device):
+    proc = cli(DUCT, "--set", "resolution=4", "--device", device, "--out", str(tmp_path / "o"))
+    assert proc.returncode == 2
+    lines = error_lines(proc)
+    assert len(lines) == 1 and "--device" in lines[0] and device in lines[0]
+    assert not (tmp_path / "o").exists()
+
+
 def test_unknown_parameter_lists_valid_names(tmp_path):
     proc = cli(DUCT, "--set", "nosuch=1", "--out", str(tmp_path / "o"))
     assert proc.returncode == 2

@@ -57,6 +57,8 @@ def resolve_device(name: str) -> str:
     """``auto`` -> the first CUDA device if there is one, else ``cpu``."""
     if name == "auto":
         return "cuda:0" if wp.is_cuda_available() else "cpu"
+    if not (name == "cpu" or name == "cuda" or (name.startswith("cuda:") and name[5:].isdigit())):
+        raise ValueError(f"unknown device {name!r} (auto, cpu, cuda or cuda:N)")
     if name.startswith("cuda") and not wp.is_cuda_available():
         raise ValueError(f"device {name!r} requested but no CUDA device is available")
     return name
