@@ -137,5 +137,6 @@ def _study(args) -> int:
     out = args.out or pathlib.Path("out") / f"study_{pathlib.Path(args.case).stem}"
     run_study(args.case, args.resolutions, out, device=args.device, overrides=overrides,
               end_time=args.end_time, rrd=not args.no_rrd)
-    print(f"study written to {out}/study.csv and {out}/study.png")
+    written = [str(out / n) for n in ("study.csv", "study_orders.json", "study.png") if (out / n).exists()]
+    print("study written: " + ", ".join(written))
     return 0
