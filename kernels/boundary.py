@@ -22,7 +22,7 @@ import functools
 
 import warp as wp
 
-from .common import BC_INFLOW, BC_OUTFLOW, BC_WALL, at, put, shift
+from .common import BC_INFLOW, BC_OUTFLOW, BC_WALL, at, put
 
 
 @functools.cache
