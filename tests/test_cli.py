@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import h5py
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -110,3 +111,36 @@ def test_no_rrd_run_does_not_import_rerun(tmp_path):
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert not (out / "duct_flow.rrd").exists()
+
+
+def test_interrupted_run_keeps_its_state(tmp_path):
+    """Ctrl-C mid-run: exit 130, the state reached is the last snapshot, summary says why."""
+    import signal
+    import time
+
+    out = tmp_path / "I"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-m", "warpvofdp", DUCT, "--set", "resolution=6",
+                             "--set", "steady_tol=1e-12", "--end-time", "1000", "--out", str(out),
+                             "--quiet", "--no-rrd", "--device", "cpu"],
+                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    h5 = out / "duct_flow.h5"
+    deadline = time.time() + 120
+    rows = 0
+    while time.time() < deadline and rows < 100:  # wait for 100 steps to be on disk
+        time.sleep(0.5)
+        if h5.exists():
+            try:
+                with h5py.File(h5, "r", locking=False) as f:
+                    rows = len(f["diagnostics/step"])
+            except Exception:  # noqa: BLE001 - a file being written may not open cleanly yet
+                pass
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["completed"] is False and summary["stopped_by"] == "interrupt"
+    with h5py.File(h5) as f:
+        times = f["fields/times"][()]
+        assert len(times) == 2 and times[-1] >= f["diagnostics/time"][-1] > 0
+        assert np.isfinite(f[f"fields/{len(times) - 1:06d}/velocity_z"][()]).all()

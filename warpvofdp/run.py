@@ -28,7 +28,7 @@ import warp as wp
 from . import __version__
 from .params import ParameterError, resolve
 from .scene import Scene, SceneError
-from .solver import Simulation, resolve_device
+from .solver import Simulation, SimulationDiverged, resolve_device
 from .kernels.diagnostics import DIAGNOSTIC_NAMES
 
 logger = logging.getLogger(__name__)
@@ -116,20 +116,37 @@ def run_case(case_path: str, overrides: dict[str, str] | None = None, out_dir: p
             name, image = _slice(case, sim, fields)
             rerun.log_slice(status.time, status.step, name, image)
 
-    status = None
+    stopped_by = None
     try:
-        status = sim.run(on_sync=on_sync, on_output=on_output)
+        sim.run(on_sync=on_sync, on_output=on_output)
+    except (KeyboardInterrupt, SimulationDiverged) as exc:
+        # nothing lost when a run stops early: the state reached goes to the file, then a summary
+        stopped_by = "interrupt" if isinstance(exc, KeyboardInterrupt) else f"diverged: {exc}"
+        _save_stopped_state(sim, writer, stopped_by)
+        raise
     finally:
         writer.close()
         if rerun is not None:
             rerun.close()
+        status = sim.status
+        if stopped_by is not None:
+            write_summary(out_dir, _summary(scene, device, p, sim, writer, {}, completed=False,
+                                            stopped_by=stopped_by))
     metrics = {k: float(v) for k, v in (case.metrics(sim, p) if hasattr(case, "metrics") else {}).items()}
-    cells = sim.grid.num_cells
-    summary = {
+    summary = _summary(scene, device, p, sim, writer, metrics, completed=True)
+    write_summary(out_dir, summary)
+    logger.info("done: %d steps, t = %.4g s, %.1f s wall; metrics %s", status.step, status.time,
+                status.wall_time_s, metrics)
+    return summary
+
+
+def _summary(scene, device, p, sim, writer, metrics, completed: bool, stopped_by: str | None = None) -> dict:
+    status, cells = sim.status, sim.grid.num_cells
+    return {
         "case": scene.name, "device": device, "precision": scene.numerics.precision,
         "grid": list(scene.domain.cells), "cells": cells, "steps": status.step,
-        "end_time": status.time, "steady": status.steady, "wall_time_s": status.wall_time_s,
-        "startup_s": status.startup_s,
+        "end_time": status.time, "steady": status.steady, "completed": completed, "stopped_by": stopped_by,
+        "wall_time_s": status.wall_time_s, "startup_s": status.startup_s,
         # throughput over the steps after the first, which carries compilation and graph capture
         "cell_steps_per_s": (cells * (status.step - 1) / (status.wall_time_s - status.startup_s)
                              if status.step > 1 and status.wall_time_s > status.startup_s else None),
@@ -137,10 +154,17 @@ def run_case(case_path: str, overrides: dict[str, str] | None = None, out_dir: p
         "viscous": scene.time.viscous, "parameters": vars(p), "metrics": metrics,
         "warp_version": wp.config.version, "warpvofdp_version": __version__,
     }
-    write_summary(out_dir, summary)
-    logger.info("done: %d steps, t = %.4g s, %.1f s wall; metrics %s", status.step, status.time,
-                status.wall_time_s, metrics)
-    return summary
+
+
+def _save_stopped_state(sim, writer, reason: str) -> None:
+    """Last snapshot of a run that stops early, labelled with the device's own time and step."""
+    try:
+        wp.synchronize_device(sim.device)
+        t, step = float(sim.time.numpy()[0]), int(sim.step_count.numpy()[0])
+        writer.write_fields(t, step, sim.fields())
+        logger.warning("run stopped (%s) at t = %.6g s, step %d: state saved", reason, t, step)
+    except Exception as exc:  # noqa: BLE001 - saving must not hide why the run stopped
+        logger.error("could not save the state of the stopped run: %s", exc)
 
 
 def _mean_column(writer, name: str) -> float | None:
