@@ -18,6 +18,13 @@ With ``implicit_viscous`` the predictor leaves ``L_c`` out; it is then taken
 backward-Euler by solving ``(rho_f/dt) u* - L_c(u*) = (rho_f/dt) u_expl``
 (:func:`helmholtz_kernels`), and ``T_c`` stays explicit.
 
+No-slip walls: the ghost layer holds the linear ghost ``2 u_wall - u_1``
+(symmetric operators for CG); with ``second_order_walls`` the predictor adds
+the difference to the quadratic ghost through ``u_wall, u_1, u_2``
+(``wall_closure``), which makes the wall-cell error second order too (the
+linear ghost alone leaves a first-order relative error there: 1.6 % in the
+paper's duct).  With implicit viscosity this is a deferred correction.
+
 Pressure is incremental (pressure-correction form): the predictor uses p^n,
 the Poisson problem gives the increment phi, and
 ``u_c = u*_c - dt (phi_I - phi_{I-e_c}) / (dx_c rho_f)``, ``p = p + phi``.

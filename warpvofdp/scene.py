@@ -153,7 +153,7 @@ class TimeControl:
 
     ``dt`` fixes the step [s]; None makes it adaptive from the convective
     limit ``cfl`` * min(dx_i/|u_i|) and, for explicit viscosity, the viscous
-    limit ``viscous_safety`` / (2 nu sum 1/dx_i^2), capped by ``dt_max``.
+    limit ``viscous_safety`` times :meth:`Scene.viscous_dt_limit`, capped by ``dt_max``.
     ``viscous`` picks explicit (the paper) or implicit (backward Euler, CG)
     treatment of the viscous stress.  ``steady_tol`` [1/s], when set, ends
     the run once ||u - u_ref|| / (||u|| (t - t_ref)) falls below it, u_ref the
