@@ -38,6 +38,7 @@ PARAMETERS = (
           exclusive_minimum=True, maximum=0.1),
     Param("wall_closure", "second_order", "-", "no-slip treatment: second_order or linear_ghost (the classic)", str,
           choices=("second_order", "linear_ghost")),
+    Param("field_interval", 0.0, "s", "time between field snapshots; 0: first and last only", minimum=0.0),
     Param("sample_z", 0.9, "-", "sampled cross-section, as a fraction of the length", minimum=0.0,
           exclusive_minimum=True, maximum=1.0),
 )
@@ -53,7 +54,7 @@ def build(p) -> Scene:
                               z_lo=Inflow((0.0, 0.0, p.inflow_velocity)), z_hi=Outflow(pressure=0.0)),
         time=TimeControl(end_time=p.end_time, cfl=p.cfl, viscous=p.viscous, steady_tol=p.steady_tol),
         numerics=Numerics(precision=p.precision, pressure_rtol=p.pressure_rtol, wall_closure=p.wall_closure),
-        output=OutputControl(field_interval=None, sync_interval=20),
+        output=OutputControl(field_interval=p.field_interval or None, sync_interval=20),
     )
 
 

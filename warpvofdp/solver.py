@@ -203,9 +203,12 @@ class Simulation:
             on_output(status)
         self._capture()
         while True:
-            # a full batch only where it cannot overshoot the end (dt may grow DT_GROWTH per step)
+            # a full batch only where it cannot pass the end or the next field output (dt may
+            # grow DT_GROWTH per step): near them the host steps singly, so a snapshot is
+            # taken at the first step at or after its time
             horizon = status.time + status.dt * interval * DT_GROWTH ** interval
-            batch = interval if (status.step > 0 and horizon < end * (1 - 1e-12)) else 1
+            target = min(end, next_output)
+            batch = interval if (status.step > 0 and horizon < target * (1 - 1e-12)) else 1
             self.advance(batch)
             rows = self.read_diagnostics()
             if rows.size and not np.all(np.isfinite(rows)):
