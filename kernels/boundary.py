@@ -25,6 +25,17 @@ import warp as wp
 from .common import BC_INFLOW, BC_OUTFLOW, BC_WALL, at, put
 
 
+@wp.func
+def side_layer(I: wp.vec3i, ax: int, high: int, n: wp.vec3i, depth: int) -> wp.vec3i:
+    """I moved onto layer ``depth`` of side (ax, high) of a cell-type axis: 0 the ghost,
+    1 the first interior cell, 2 the second (index 0, 1, 2 low; n+1, n, n-1 high)."""
+    J = I
+    J[ax] = depth
+    if high == 1:
+        J[ax] = n[ax] + 1 - depth
+    return J
+
+
 @functools.cache
 def velocity_ghost_kernel(real):
     vec3r = wp.types.vector(3, real)
@@ -76,15 +87,8 @@ def velocity_ghost_kernel(real):
                 put(a, B, value)
                 put(a, G, real(2.0) * value - at(a, M))
         else:
-            g = 0
-            ii = 1
-            if high == 1:
-                g = n[ax] + 1
-                ii = n[ax]
-            G = I
-            G[ax] = g
-            N = I
-            N[ax] = ii
+            G = side_layer(I, ax, high, n, 0)
+            N = side_layer(I, ax, high, n, 1)
             if kind == BC_WALL or kind == BC_INFLOW:
                 put(a, G, real(2.0) * value - at(a, N))
             else:
@@ -109,13 +113,8 @@ def pressure_ghost_kernel(real):
         I = wp.vec3i(0, 0, 0)
         I[m1] = s + 1
         I[m2] = t + 1
-        G = I
-        N = I
-        G[ax] = 0
-        N[ax] = 1
-        if high == 1:
-            G[ax] = n[ax] + 1
-            N[ax] = n[ax]
+        G = side_layer(I, ax, high, n, 0)
+        N = side_layer(I, ax, high, n, 1)
         if bc_kind[side] == BC_OUTFLOW:
             value = real(0.0)
             if homogeneous == 0:

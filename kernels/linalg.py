@@ -16,6 +16,8 @@ import functools
 
 import warp as wp
 
+from .common import at, put
+
 RZ, THRESHOLD, ALPHA, BETA, PAP, RZ_NEW, RR, RR0 = range(8)
 
 
@@ -72,18 +74,14 @@ def cg_kernels(real):
     def jacobi(r: wp.array3d(dtype=real), inv_diag: wp.array3d(dtype=real), offset: wp.vec3i,
                z: wp.array3d(dtype=real)):
         ti, tj, tk = wp.tid()
-        i = ti + offset[0]
-        j = tj + offset[1]
-        k = tk + offset[2]
-        z[i, j, k] = r[i, j, k] * inv_diag[i, j, k]
+        I = wp.vec3i(ti, tj, tk) + offset
+        put(z, I, at(r, I) * at(inv_diag, I))
 
     @wp.kernel(enable_backward=False, module="unique")
     def copy_box(src: wp.array3d(dtype=real), offset: wp.vec3i, dst: wp.array3d(dtype=real)):
         ti, tj, tk = wp.tid()
-        i = ti + offset[0]
-        j = tj + offset[1]
-        k = tk + offset[2]
-        dst[i, j, k] = src[i, j, k]
+        I = wp.vec3i(ti, tj, tk) + offset
+        put(dst, I, at(src, I))
 
     @wp.kernel(enable_backward=False, module="unique")
     def start(scalars: wp.array(dtype=wp.float64), rtol: wp.float64, max_iter: int,
@@ -110,14 +108,12 @@ def cg_kernels(real):
     def update_xr(x: wp.array3d(dtype=real), r: wp.array3d(dtype=real), p: wp.array3d(dtype=real),
                   Ap: wp.array3d(dtype=real), scalars: wp.array(dtype=wp.float64), offset: wp.vec3i):
         ti, tj, tk = wp.tid()
-        i = ti + offset[0]
-        j = tj + offset[1]
-        k = tk + offset[2]
+        I = wp.vec3i(ti, tj, tk) + offset
         alpha = real(0.0)
         if scalars[PAP] != wp.float64(0.0):
             alpha = real(scalars[RZ] / scalars[PAP])
-        x[i, j, k] = x[i, j, k] + alpha * p[i, j, k]
-        r[i, j, k] = r[i, j, k] - alpha * Ap[i, j, k]
+        put(x, I, at(x, I) + alpha * at(p, I))
+        put(r, I, at(r, I) - alpha * at(Ap, I))
 
     @wp.kernel(enable_backward=False, module="unique")
     def next_direction_scalars(scalars: wp.array(dtype=wp.float64), max_iter: int,
@@ -142,28 +138,22 @@ def cg_kernels(real):
     def update_p(p: wp.array3d(dtype=real), z: wp.array3d(dtype=real), scalars: wp.array(dtype=wp.float64),
                  offset: wp.vec3i):
         ti, tj, tk = wp.tid()
-        i = ti + offset[0]
-        j = tj + offset[1]
-        k = tk + offset[2]
-        p[i, j, k] = z[i, j, k] + real(scalars[BETA]) * p[i, j, k]
+        I = wp.vec3i(ti, tj, tk) + offset
+        put(p, I, at(z, I) + real(scalars[BETA]) * at(p, I))
 
     @wp.kernel(enable_backward=False, module="unique")
     def box_mean_remove(r: wp.array3d(dtype=real), total: wp.array(dtype=wp.float64), count: wp.float64,
                         offset: wp.vec3i):
         """r -= mean(r) over the box: makes a pure-Neumann problem consistent."""
         ti, tj, tk = wp.tid()
-        i = ti + offset[0]
-        j = tj + offset[1]
-        k = tk + offset[2]
-        r[i, j, k] = r[i, j, k] - real(total[0] / count)
+        I = wp.vec3i(ti, tj, tk) + offset
+        put(r, I, at(r, I) - real(total[0] / count))
 
     @wp.kernel(enable_backward=False, module="unique")
     def add_box(src: wp.array3d(dtype=real), offset: wp.vec3i, dst: wp.array3d(dtype=real)):
         """dst += src on the box."""
         ti, tj, tk = wp.tid()
-        i = ti + offset[0]
-        j = tj + offset[1]
-        k = tk + offset[2]
-        dst[i, j, k] = dst[i, j, k] + src[i, j, k]
+        I = wp.vec3i(ti, tj, tk) + offset
+        put(dst, I, at(dst, I) + at(src, I))
 
     return jacobi, copy_box, start, update_xr, next_direction_scalars, update_p, box_mean_remove, add_box

@@ -138,7 +138,8 @@ class FlowStage:
         self.mu = wp.full(grid.cell_shape, scene.liquid.viscosity, dtype=real, device=device)
         self.inv_dx = wp.types.vector(3, real)(*[1.0 / d for d in grid.spacing])
         self.n = wp.vec3i(*grid.cells)
-        self.boxes = [unknown_box(grid, scene, c) for c in range(3)]
+        # (offset as an index vector, extent) of each component's unknown faces, made once
+        self.boxes = [(wp.vec3i(*o), b) for o, b in (unknown_box(grid, scene, c) for c in range(3))]
         self.gravity = [real(g) for g in scene.gravity]
         second_order_walls = scene.numerics.wall_closure == "second_order"
         self._predict = [predictor_kernel(real, c, self.implicit_viscous, second_order_walls) for c in range(3)]
@@ -182,7 +183,7 @@ class FlowStage:
             offset, box = self.boxes[c]
             wp.launch(self._predict[c], dim=box,
                       inputs=[self.u[0], self.u[1], self.u[2], self.p, self.rho, self.mu, self.gravity[c],
-                              self.dt, self.n, self.inv_dx, bc.kind, wp.vec3i(*offset), self.u_star[c]], device=dev)
+                              self.dt, self.n, self.inv_dx, bc.kind, offset, self.u_star[c]], device=dev)
         if self.implicit_viscous:
             for c in range(3):
                 self._implicit_viscous_solve(c)
@@ -198,7 +199,7 @@ class FlowStage:
         for c in range(3):
             offset, box = self.boxes[c]
             wp.launch(self._correct[c], dim=box,
-                      inputs=[self.u_star[c], self.phi, self.rho, self.dt, self.inv_dx, wp.vec3i(*offset),
+                      inputs=[self.u_star[c], self.phi, self.rho, self.dt, self.inv_dx, offset,
                               self.u[c], self.u_star[c]], device=dev)
             bc.fill_velocity(self.u[c], c)
         wp.launch(self._add_increment, dim=self.grid.cells, inputs=[self.phi, self.p], device=dev)

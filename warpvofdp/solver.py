@@ -98,6 +98,13 @@ class Simulation:
         self._inv_dx64 = wp.types.vector(3, wp.float64)(*[1.0 / d for d in self.grid.spacing])
         self._graph = None
         self.status = RunStatus()
+        # velocity maxima for the CFL limit run over all real faces of each component
+        self._real_faces = []
+        for c in range(3):
+            ext = list(self.grid.cells)
+            ext[c] += 1
+            self._real_faces.append(tuple(ext))
+        self._ones = wp.vec3i(1, 1, 1)
         # steady-state test over a window of steps (allocated only when the scene asks for it):
         # the per-step change of a float32 field has a round-off floor ~1e-7/dt, which at the
         # explicit viscous dt of the paper's duct (5e-5 s) is already 2e-3 1/s
@@ -112,15 +119,13 @@ class Simulation:
     # ---- one step, device only --------------------------------------------------------------
     def _reduce_box(self, a, offset, box, sum_slot, max_slot) -> None:
         wp.launch(self._sumsq, dim=(box[0], box[1]),
-                  inputs=[a, wp.vec3i(*offset), box[2], self.acc, sum_slot, max_slot], device=self.device)
+                  inputs=[a, offset, box[2], self.acc, sum_slot, max_slot], device=self.device)
 
     def _step(self) -> None:
         flow, grid = self.flow, self.grid
         self.acc.zero_()
-        for c in range(3):  # velocity maxima over all real faces, for the CFL limit
-            ext = list(grid.cells)
-            ext[c] += 1
-            self._reduce_box(flow.u[c], (1, 1, 1), ext, -1, ACC_MAXU0 + c)
+        for c in range(3):
+            self._reduce_box(flow.u[c], self._ones, self._real_faces[c], -1, ACC_MAXU0 + c)
         t = self.scene.time
         wp.launch(self._choose_dt, dim=1,
                   inputs=[self.acc, self._inv_dx64, self._fixed_dt, t.cfl, self._dt_viscous, t.dt_max,
@@ -180,7 +185,7 @@ class Simulation:
         for c in range(3):
             offset, box = self.flow.boxes[c]
             wp.launch(self._window_kernel, dim=(box[0], box[1]),
-                      inputs=[self.flow.u[c], self._u_ref[c], wp.vec3i(*offset), box[2], self._window_sums],
+                      inputs=[self.flow.u[c], self._u_ref[c], offset, box[2], self._window_sums],
                       device=self.device)
         d2, s2 = self._window_sums.numpy()
         span = time - self._window_t0
