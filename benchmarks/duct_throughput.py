@@ -16,7 +16,7 @@ import tempfile
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from warpvofdp.run import run_case  # noqa: E402
+from warpvofdp.drivers.run import run_case  # noqa: E402
 
 
 def main() -> None:

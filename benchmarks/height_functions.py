@@ -60,9 +60,9 @@ def main() -> int:
 
     import warp as wp
     wp.config.quiet = True
-    from warpvofdp.run import build_scene, load_case
-    from warpvofdp.solver import Simulation
-    from warpvofdp.surface_tension import INTERFACE_TOL
+    from warpvofdp.drivers.run import build_scene, load_case
+    from warpvofdp.simulation import Simulation
+    from warpvofdp.stages.surface_tension import INTERFACE_TOL
 
     case = load_case(ROOT / "cases" / "coalescence.py")
     scene, p = build_scene(case, {"layout": "leading", "surface_force": "balanced",

@@ -123,9 +123,9 @@ def main() -> int:
     import warp as wp
     wp.config.quiet = True
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    from warpvofdp.run import load_case, run_case
-    from warpvofdp.bubble_series import time_average
-    from warpvofdp.study import richardson_extrapolation
+    from warpvofdp.drivers.run import load_case, run_case
+    from warpvofdp.analysis.bubble_series import time_average
+    from warpvofdp.drivers.study import richardson_extrapolation
     coalescence = load_case(ROOT / COAL)
 
     keys = [k.strip() for k in args.only.split(",") if k.strip()]

@@ -47,9 +47,9 @@ def main() -> int:
     args = ap.parse_args()
     wp.config.quiet = True
     wp.init()
-    from warpvofdp.params import parse_assignments
-    from warpvofdp.run import build_scene, load_case
-    from warpvofdp.solver import Simulation
+    from warpvofdp.scene.params import parse_assignments
+    from warpvofdp.drivers.run import build_scene, load_case
+    from warpvofdp.simulation import Simulation
 
     case = load_case(args.case)
     scene, p = build_scene(case, parse_assignments(args.set))

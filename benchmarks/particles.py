@@ -36,9 +36,9 @@ import warp as wp
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
-from warpvofdp.particle_scene import (CollisionNumerics, CollisionParameters, ParticleSet, RandomParticles,  # noqa: E402
+from warpvofdp.scene.particles import (CollisionNumerics, CollisionParameters, ParticleSet, RandomParticles,  # noqa: E402
                                       Species)
-from warpvofdp.particles import ParticleStage  # noqa: E402
+from warpvofdp.stages.particles import ParticleStage  # noqa: E402
 from warpvofdp.scene import Domain  # noqa: E402
 
 

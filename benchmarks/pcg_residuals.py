@@ -42,11 +42,11 @@ sys.path.insert(0, str(ROOT))
 
 import warp as wp  # noqa: E402
 
-from warpvofdp.flow import BoundaryData  # noqa: E402
-from warpvofdp.linear import ConjugateGradient  # noqa: E402
-from warpvofdp.pressure import PRESSURE_PRECONDITIONERS, PoissonOperator, make_pressure_preconditioner  # noqa: E402
-from warpvofdp.run import build_scene, load_case  # noqa: E402
-from warpvofdp.solver import Simulation, resolve_device  # noqa: E402
+from warpvofdp.stages.flow import BoundaryData  # noqa: E402
+from warpvofdp.solvers.linear import ConjugateGradient  # noqa: E402
+from warpvofdp.solvers.pressure import PRESSURE_PRECONDITIONERS, PoissonOperator, make_pressure_preconditioner  # noqa: E402
+from warpvofdp.drivers.run import build_scene, load_case  # noqa: E402
+from warpvofdp.simulation import Simulation, resolve_device  # noqa: E402
 
 
 def interior(a):

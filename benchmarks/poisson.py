@@ -40,12 +40,12 @@ sys.path.insert(0, str(ROOT))
 
 import warp as wp  # noqa: E402
 
-from warpvofdp.flow import BoundaryData  # noqa: E402
+from warpvofdp.stages.flow import BoundaryData  # noqa: E402
 from warpvofdp.grid import Grid  # noqa: E402
-from warpvofdp.linear import ConjugateGradient  # noqa: E402
-from warpvofdp.pressure import PRESSURE_PRECONDITIONERS, PoissonOperator, make_pressure_preconditioner  # noqa: E402
+from warpvofdp.solvers.linear import ConjugateGradient  # noqa: E402
+from warpvofdp.solvers.pressure import PRESSURE_PRECONDITIONERS, PoissonOperator, make_pressure_preconditioner  # noqa: E402
 from warpvofdp.scene import Boundaries, Domain, Fluid, Outflow, Scene, TimeControl  # noqa: E402
-from warpvofdp.solver import resolve_device  # noqa: E402
+from warpvofdp.simulation import resolve_device  # noqa: E402
 
 CENTRE, RADIUS, RHO_LIQUID = (0.47, 0.53, 0.45), 0.3, 1000.0
 
@@ -132,7 +132,7 @@ def timed(fn, device, budget_s=0.5, max_reps=20):
 
 
 def run_duct(resolution, name, device, precision):
-    from warpvofdp.run import run_case
+    from warpvofdp.drivers.run import run_case
 
     with tempfile.TemporaryDirectory() as tmp:
         s = run_case(str(ROOT / "cases" / "duct_flow.py"),

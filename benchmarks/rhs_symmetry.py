@@ -28,8 +28,8 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import warp as wp  # noqa: E402
 
 from pcg_residuals import System, asymmetry, count, interior, mirror_group_mean  # noqa: E402
-from warpvofdp.run import build_scene, load_case  # noqa: E402
-from warpvofdp.solver import Simulation  # noqa: E402
+from warpvofdp.drivers.run import build_scene, load_case  # noqa: E402
+from warpvofdp.simulation import Simulation  # noqa: E402
 
 
 def main() -> None:

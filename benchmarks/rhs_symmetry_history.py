@@ -11,8 +11,8 @@ import pathlib, sys, numpy as np
 ROOT = pathlib.Path(__file__).resolve().parents[1]; sys.path.insert(0, str(ROOT)); sys.path.insert(0, str(ROOT / "benchmarks"))
 import warp as wp
 wp.config.quiet = True
-from warpvofdp.run import build_scene, load_case
-from warpvofdp.solver import Simulation
+from warpvofdp.drivers.run import build_scene, load_case
+from warpvofdp.simulation import Simulation
 from pcg_residuals import asymmetry, interior
 pre = sys.argv[1]
 scene, _ = build_scene(load_case(ROOT / "cases" / "duct_flow.py"), {"resolution": "40", "pressure_preconditioner": pre})

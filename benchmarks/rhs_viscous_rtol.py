@@ -23,8 +23,8 @@ sys.path.insert(0, str(ROOT))
 import warp as wp  # noqa: E402
 
 wp.config.quiet = True
-from warpvofdp.run import build_scene, load_case  # noqa: E402
-from warpvofdp.solver import Simulation  # noqa: E402
+from warpvofdp.drivers.run import build_scene, load_case  # noqa: E402
+from warpvofdp.simulation import Simulation  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from pcg_residuals import System, count, interior  # noqa: E402

@@ -23,8 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from fraction_fields import ball_fraction  # noqa: E402
 from warpvofdp.grid import Grid  # noqa: E402
-from warpvofdp.surface_scene import SurfaceTensionOptions  # noqa: E402
-from warpvofdp.surface_tension import SurfaceTension  # noqa: E402
+from warpvofdp.scene.surface import SurfaceTensionOptions  # noqa: E402
+from warpvofdp.stages.surface_tension import SurfaceTension  # noqa: E402
 
 
 class _Scene:

@@ -23,9 +23,9 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
 
-from warpvofdp.run import build_scene, load_case  # noqa: E402
-from warpvofdp.solver import Simulation, resolve_device  # noqa: E402
-from warpvofdp.vof import VOFStage  # noqa: E402
+from warpvofdp.drivers.run import build_scene, load_case  # noqa: E402
+from warpvofdp.simulation import Simulation, resolve_device  # noqa: E402
+from warpvofdp.stages.vof import VOFStage  # noqa: E402
 
 
 def timed(fn, device, reps):

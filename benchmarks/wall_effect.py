@@ -46,7 +46,7 @@ def main() -> int:
     import warp as wp
     wp.config.quiet = True
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    from warpvofdp.run import run_case
+    from warpvofdp.drivers.run import run_case
 
     common = dict(s.split("=", 1) for s in args.set)
     columns = [] if args.no_paper_column else [(0.04, 0.10)]

@@ -24,10 +24,10 @@ References for E1 at 64^3 / 128^3: Basilisk PLIC 2.74e-3 / 6.11e-4; OpenFOAM pli
 """
 import numpy as np
 
-from warpvofdp.params import Param
-from warpvofdp.prescribed import PrescribedFlow
+from warpvofdp.scene.params import Param
+from warpvofdp.scene.prescribed import PrescribedFlow
 from warpvofdp.scene import Domain, Fluid, Numerics, OutputControl, Scene, TimeControl
-from warpvofdp.shapes import Sphere, VOFOptions
+from warpvofdp.scene.shapes import Sphere, VOFOptions
 
 PARAMETERS = (
     Param("resolution", 32, "cells", "cells along each side of the unit cube", int, minimum=2),

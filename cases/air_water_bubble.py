@@ -30,11 +30,11 @@ import math
 
 import numpy as np
 
-from warpvofdp.bubble_series import largest_bubble_series, time_average
-from warpvofdp.params import Param
+from warpvofdp.analysis.bubble_series import largest_bubble_series, time_average
+from warpvofdp.scene.params import Param
 from warpvofdp.scene import Boundaries, Domain, FreeSlip, Fluid, Numerics, OutputControl, Scene, TimeControl
-from warpvofdp.shapes import Sphere
-from warpvofdp.surface_scene import SurfaceTensionOptions
+from warpvofdp.scene.shapes import Sphere
+from warpvofdp.scene.surface import SurfaceTensionOptions
 
 logger = logging.getLogger(__name__)
 

@@ -46,7 +46,7 @@ The per-bubble time series (id, volume, centroid, velocity, Re, aspect ratio per
 are the VOF stage's ``/bubbles`` table in the HDF5 file.
 
 In a suspension (Fig 9, issue 8): ``particles`` = N_p particles at rest over the bottom
-``suspension_height`` (:mod:`warpvofdp.suspension`); the metrics then add ``drift_volume``
+``suspension_height`` (:mod:`warpvofdp.paper.suspension`); the metrics then add ``drift_volume``
 X_d (eq 22, V_b the volume of one bubble) and ``drift_particles`` at the end.
 """
 import logging
@@ -54,12 +54,12 @@ import math
 
 import numpy as np
 
-from warpvofdp import suspension
-from warpvofdp.bubble_series import time_average
-from warpvofdp.params import Param
+from warpvofdp.paper import suspension
+from warpvofdp.analysis.bubble_series import time_average
+from warpvofdp.scene.params import Param
 from warpvofdp.scene import Boundaries, Domain, FreeSlip, Fluid, Numerics, OutputControl, Scene, TimeControl
-from warpvofdp.shapes import Sphere, VOFOptions
-from warpvofdp.surface_scene import SurfaceTensionOptions
+from warpvofdp.scene.shapes import Sphere, VOFOptions
+from warpvofdp.scene.surface import SurfaceTensionOptions
 
 logger = logging.getLogger(__name__)
 

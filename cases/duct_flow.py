@@ -13,8 +13,8 @@ upstream of the sampled section at 0.9 L.  The explicit viscous limit here is
 """
 import numpy as np
 
-from warpvofdp.analytic import duct_normalised_velocity, duct_pressure_gradient
-from warpvofdp.params import Param
+from warpvofdp.analysis.analytic import duct_normalised_velocity, duct_pressure_gradient
+from warpvofdp.scene.params import Param
 from warpvofdp.scene import (Boundaries, Domain, Fluid, Inflow, Numerics, OutputControl, Outflow, Scene,
                              TimeControl, Wall)
 

@@ -42,9 +42,9 @@ import math
 
 import numpy as np
 
-from warpvofdp.coupling_scene import Coupling
-from warpvofdp.params import Param
-from warpvofdp.particle_scene import ForceModel, LatticeParticles, ParticleSet, Species
+from warpvofdp.scene.coupling import Coupling
+from warpvofdp.scene.params import Param
+from warpvofdp.scene.particles import ForceModel, LatticeParticles, ParticleSet, Species
 from warpvofdp.scene import (Boundaries, Domain, FreeSlip, Fluid, Inflow, Numerics, OutputControl, Outflow, Scene,
                              TimeControl)
 

@@ -30,8 +30,8 @@ Metrics (summary.json):
 """
 import math
 
-from warpvofdp.params import Param
-from warpvofdp.particle_scene import (CollisionNumerics, CollisionParameters, ParticleSet, RandomParticles,
+from warpvofdp.scene.params import Param
+from warpvofdp.scene.particles import (CollisionNumerics, CollisionParameters, ParticleSet, RandomParticles,
                                       Species)
 from warpvofdp.scene import Domain, Numerics, OutputControl, Scene, TimeControl
 

@@ -33,9 +33,9 @@ import math
 
 import numpy as np
 
-from warpvofdp.params import Param
-from warpvofdp.particle_scene import ExplicitParticles, ForceModel, ParticleSet, Species
-from warpvofdp.coupling_scene import Coupling
+from warpvofdp.scene.params import Param
+from warpvofdp.scene.particles import ExplicitParticles, ForceModel, ParticleSet, Species
+from warpvofdp.scene.coupling import Coupling
 from warpvofdp.scene import Boundaries, Domain, FreeSlip, Fluid, Numerics, OutputControl, Scene, TimeControl
 
 PARAMETERS = (

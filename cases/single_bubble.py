@@ -43,7 +43,7 @@ Metrics (summary.json):
 
 Particles (cases b-f, issue 8): ``particles`` = N_p (20,000 ... 100,000) solid spheres of
 400 um and 3000 kg/m^3, at rest and random over the bottom ``suspension_height`` = 0.04 m
-outside the bubble (:mod:`warpvofdp.suspension`, which also defines V_s and V_b); then the
+outside the bubble (:mod:`warpvofdp.paper.suspension`, which also defines V_s and V_b); then the
 metrics add ``drift_volume`` X_d (eq 22) at the end and ``drift_volume_at`` at 0.3 s,
 ``drift_particles`` N_d, ``solids_fraction`` eps_s = N_p V_p / V_s and ``particles``.
 
@@ -55,12 +55,12 @@ import math
 
 import numpy as np
 
-from warpvofdp import suspension
-from warpvofdp.bubble_series import largest_bubble_series, time_average
-from warpvofdp.params import Param
+from warpvofdp.paper import suspension
+from warpvofdp.analysis.bubble_series import largest_bubble_series, time_average
+from warpvofdp.scene.params import Param
 from warpvofdp.scene import Boundaries, Domain, FreeSlip, Fluid, Numerics, OutputControl, Scene, TimeControl
-from warpvofdp.shapes import Sphere, VOFOptions
-from warpvofdp.surface_scene import SurfaceTensionOptions
+from warpvofdp.scene.shapes import Sphere, VOFOptions
+from warpvofdp.scene.surface import SurfaceTensionOptions
 
 logger = logging.getLogger(__name__)
 

@@ -37,10 +37,10 @@ import math
 
 import numpy as np
 
-from warpvofdp.params import Param
+from warpvofdp.scene.params import Param
 from warpvofdp.scene import Boundaries, Domain, FreeSlip, Fluid, Numerics, OutputControl, Scene, TimeControl
-from warpvofdp.shapes import Box, Cylinder, Sphere
-from warpvofdp.surface_scene import SurfaceTensionOptions
+from warpvofdp.scene.shapes import Box, Cylinder, Sphere
+from warpvofdp.scene.surface import SurfaceTensionOptions
 
 PARAMETERS = (
     Param("resolution", 8, "cells", "cells per drop radius R", int, minimum=2),

@@ -7,8 +7,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from warpvofdp.scene import Boundaries, Domain, FreeSlip, Fluid, OutputControl, Scene, TimeControl, Wall
-from warpvofdp.shapes import HalfSpace, Sphere
-from warpvofdp.solver import Simulation
+from warpvofdp.scene.shapes import HalfSpace, Sphere
+from warpvofdp.simulation import Simulation
 
 G = 9.81
 WATER, AIR = Fluid(1000.0, 1e-3), Fluid(1.0, 1.8e-5)      # density ratio 1000, viscosity ratio 56

@@ -1,16 +1,16 @@
 """A minimal particle stage for the coupling tests: straight-line motion, no collisions.
 
 It carries the arrays the coupling stage reads (x, v, radius, inv_mass, count) and its
-``velocity_update`` hook, like :class:`warpvofdp.particles.ParticleStage`, so that the
+``velocity_update`` hook, like :class:`warpvofdp.stages.particles.ParticleStage`, so that the
 coupling can be tested without the collision machinery.
 """
 from types import SimpleNamespace
 import numpy as np
 import warp as wp
-from warpvofdp.coupling import CouplingStage
-from warpvofdp.coupling_scene import Coupling
-from warpvofdp.flow import FlowStage
-from warpvofdp.solver import Simulation
+from warpvofdp.stages.coupling import CouplingStage
+from warpvofdp.scene.coupling import Coupling
+from warpvofdp.stages.flow import FlowStage
+from warpvofdp.simulation import Simulation
 
 vec3d = wp.types.vector(3, wp.float64)
 

@@ -12,9 +12,9 @@ import types
 import numpy as np
 import warp as wp
 
-from warpvofdp.solver import Simulation
-from warpvofdp.surface_scene import SurfaceTensionOptions
-from warpvofdp.surface_tension import SurfaceTension
+from warpvofdp.simulation import Simulation
+from warpvofdp.scene.surface import SurfaceTensionOptions
+from warpvofdp.stages.surface_tension import SurfaceTension
 
 
 class FrozenInterface:

@@ -12,9 +12,9 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from warpvofdp.particle_scene import (CollisionNumerics, CollisionParameters, ExplicitParticles, ParticleSet,
+from warpvofdp.scene.particles import (CollisionNumerics, CollisionParameters, ExplicitParticles, ParticleSet,
                                       Species)
-from warpvofdp.particles import ParticleStage
+from warpvofdp.stages.particles import ParticleStage
 from warpvofdp.scene import Domain
 
 

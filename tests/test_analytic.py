@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from warpvofdp.analytic import (
+from warpvofdp.analysis.analytic import (
     SHAPE_TOL,
     _series,
     _tail_bound,

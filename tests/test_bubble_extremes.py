@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from bubble_scenes import SIGMA_WATER, bubble_below_a_free_surface, bubble_under_a_wall, energy_bound, run
-from warpvofdp.run import run_case
+from warpvofdp.drivers.run import run_case
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 
@@ -80,8 +80,8 @@ def test_coalescence_derives_the_papers_set_up():
     """Eo = 16, M = 2e-4, ratios 100, rho_l = 1000: sigma = g drho d^2 / Eo = 0.0607 N/m and
     mu_l = (M rho_l^2 sigma^3 / (g drho))^(1/4) = 0.0463 Pa s; 80 x 80 x 160 cells, dt = 5e-5 s; the
     paper's centres for each layout (the trailing one 3 radii below, oblique 1.6 radii aside)."""
-    from warpvofdp.params import resolve
-    from warpvofdp.run import load_case
+    from warpvofdp.scene.params import resolve
+    from warpvofdp.drivers.run import load_case
     case = load_case(CASES / "coalescence.py")
     p = resolve(case.PARAMETERS, {})
     props = case.properties(p)

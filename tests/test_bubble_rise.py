@@ -8,8 +8,8 @@ import pytest
 from bubble_scenes import (AIR, PAPER_GAS, PAPER_LIQUID, SIGMA_WATER, WATER, air_water_bubble, energy_bound,
                            inviscid_acceleration, mendelson_velocity, run)
 from warpvofdp.scene import Boundaries, Domain, FreeSlip, OutputControl, Scene, SceneError, TimeControl
-from warpvofdp.shapes import Sphere
-from warpvofdp.solver import Simulation
+from warpvofdp.scene.shapes import Sphere
+from warpvofdp.simulation import Simulation
 
 
 def first_step_rise(res: int, dt: float = 2e-4) -> float:

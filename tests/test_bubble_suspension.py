@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from warpvofdp.particle_scene import pairs_within
-from warpvofdp.run import build_scene, load_case
-from warpvofdp.solver import Simulation
+from warpvofdp.scene.particles import pairs_within
+from warpvofdp.drivers.run import build_scene, load_case
+from warpvofdp.simulation import Simulation
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 STEPS = 60

@@ -5,10 +5,10 @@ import math
 
 import numpy as np
 import pytest
-from warpvofdp.prescribed import PrescribedFlow
+from warpvofdp.scene.prescribed import PrescribedFlow
 from warpvofdp.scene import Domain, Fluid, Numerics, Scene, TimeControl
-from warpvofdp.shapes import Box, Sphere, liquid_fraction
-from warpvofdp.solver import Simulation
+from warpvofdp.scene.shapes import Box, Sphere, liquid_fraction
+from warpvofdp.simulation import Simulation
 
 WATER, AIR = Fluid(1000.0, 1e-3), Fluid(1.2, 1.8e-5)
 

@@ -3,7 +3,7 @@ from pathlib import Path
 
 import pytest
 
-from warpvofdp.run import build_scene, load_case, run_case
+from warpvofdp.drivers.run import build_scene, load_case, run_case
 
 CASES = sorted((Path(__file__).resolve().parents[1] / "cases").glob("*.py"))
 

@@ -72,7 +72,7 @@ def test_unknown_parameter_lists_valid_names(tmp_path):
 def test_fixed_dt_over_viscous_limit_is_refused(tmp_path):
     case = tmp_path / "stiff.py"
     case.write_text(
-        "from warpvofdp.params import Param\n"
+        "from warpvofdp.scene.params import Param\n"
         "from warpvofdp.scene import Scene, Domain, Fluid, TimeControl\n"
         "PARAMETERS = (Param('dt', 1e-2, 's'),)\n"
         "def build(p):\n"

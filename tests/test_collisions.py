@@ -221,7 +221,7 @@ def test_dense_gas_event_order_needs_the_causality_test():
     # for event (events per step equal, positions to round-off amplified by ~600 collisions);
     # with the bare rule of "earliest for both particles" (safety_hops = 0) an event next door
     # can change a neighbour's path first, and the run departs from the reference at once
-    from warpvofdp.particle_scene import ParticleSet, RandomParticles, Species
+    from warpvofdp.scene.particles import ParticleSet, RandomParticles, Species
     n, phi, dt = 64, 0.3, 5e-4
     L = (n * np.pi * D ** 3 / 6 / phi) ** (1 / 3)
     a = ParticleSet(species=(Species(D, RHO),), groups=(RandomParticles(lo=(0, 0, 0), hi=(L,) * 3, count=n,

@@ -7,13 +7,13 @@ import pytest
 import warp as wp
 
 from coupling_helpers import WithParticles
-from warpvofdp.coupling_scene import Coupling
-from warpvofdp.flow import FlowStage
+from warpvofdp.scene.coupling import Coupling
+from warpvofdp.stages.flow import FlowStage
 from warpvofdp.kernels.momentum import correction_kernel, helmholtz_kernels, predictor_kernel
 from warpvofdp.kernels.pressure import face_coefficient_kernel, poisson_kernels
 from warpvofdp.scene import (Boundaries, Domain, FreeSlip, Fluid, Inflow, Numerics, Outflow, OutputControl, Scene,
                              TimeControl, Wall)
-from warpvofdp.solver import Simulation
+from warpvofdp.simulation import Simulation
 
 
 def closed_box(precision="float64", **kw):

@@ -17,7 +17,7 @@ import math
 
 import pytest
 
-from warpvofdp.run import run_case
+from warpvofdp.drivers.run import run_case
 
 DUCT = "cases/duct_flow.py"
 

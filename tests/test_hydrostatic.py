@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from warpvofdp.scene import Boundaries, Domain, FreeSlip, Fluid, Numerics, Scene, TimeControl
-from warpvofdp.solver import Simulation
+from warpvofdp.simulation import Simulation
 
 
 @pytest.mark.parametrize("preconditioner", ["multigrid", "slab", "jacobi"])

@@ -40,8 +40,8 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpvofdp.flow import BoundaryData, HelmholtzOperator, unknown_box
-from warpvofdp.pressure import PoissonOperator
+from warpvofdp.stages.flow import BoundaryData, HelmholtzOperator, unknown_box
+from warpvofdp.solvers.pressure import PoissonOperator
 from warpvofdp.grid import Grid
 from warpvofdp.kernels.common import BC_CODES
 from warpvofdp.kernels.momentum import helmholtz_kernels, predictor_kernel

@@ -1,4 +1,4 @@
-"""The diffusion filter of the mapped particle fields (warpvofdp.mapping_filter, kernels/filtering.py)
+"""The diffusion filter of the mapped particle fields (warpvofdp.stages.mapping_filter, kernels/filtering.py)
 and its use in the coupling stage (``Coupling.mapping_filter_width``)."""
 import math
 
@@ -7,9 +7,9 @@ import pytest
 import warp as wp
 
 from coupling_helpers import WithParticles
-from warpvofdp.coupling_scene import Coupling
+from warpvofdp.scene.coupling import Coupling
 from warpvofdp.grid import Grid
-from warpvofdp.mapping_filter import MAX_SUM_R, MappingFilter, filter_schedule
+from warpvofdp.stages.mapping_filter import MAX_SUM_R, MappingFilter, filter_schedule
 from warpvofdp.scene import (Boundaries, Domain, Fluid, Inflow, Numerics, Outflow, OutputControl, Scene, SceneError,
                              TimeControl)
 

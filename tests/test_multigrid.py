@@ -1,4 +1,4 @@
-"""The multigrid V-cycle preconditioner of the pressure PCG (warpvofdp.multigrid).
+"""The multigrid V-cycle preconditioner of the pressure PCG (warpvofdp.solvers.multigrid).
 
 What CG needs from a preconditioner is a symmetric positive definite M; what makes it worth its
 cost is an iteration count that does not grow with the grid or the density ratio.  Both are
@@ -15,14 +15,14 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpvofdp.flow import BoundaryData
+from warpvofdp.stages.flow import BoundaryData
 from warpvofdp.grid import Grid
-from warpvofdp.linear import ConjugateGradient
-from warpvofdp.multigrid import MultigridPreconditioner, centre_distances, plan_levels
-from warpvofdp.pressure import PoissonOperator, make_pressure_preconditioner
-from warpvofdp.run import build_scene, load_case
+from warpvofdp.solvers.linear import ConjugateGradient
+from warpvofdp.solvers.multigrid import MultigridPreconditioner, centre_distances, plan_levels
+from warpvofdp.solvers.pressure import PoissonOperator, make_pressure_preconditioner
+from warpvofdp.drivers.run import build_scene, load_case
 from warpvofdp.scene import Boundaries, Domain, Fluid, Outflow, Scene, TimeControl
-from warpvofdp.solver import Simulation
+from warpvofdp.simulation import Simulation
 
 DEVICE = "cpu"
 EPS64 = float(np.finfo(np.float64).eps)
@@ -382,7 +382,7 @@ def test_duct_steady_state_is_the_same_with_multigrid(tmp_path):
     duct's own printed digits (0.01347 at resolution 10, 0.00312 at 20) are equal (README)."""
     import h5py
 
-    from warpvofdp.run import run_case
+    from warpvofdp.drivers.run import run_case
 
     runs = {}
     for name in ("slab", "multigrid"):

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from warpvofdp.grid import Grid
-from warpvofdp.output import RunWriter, write_summary
+from warpvofdp.output.hdf5 import RunWriter, write_summary
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 GRID = Grid(cells=(4, 3, 2), lengths=(0.4, 0.6, 1.0), origin=(0.0, -0.3, 1.0))
@@ -122,7 +122,7 @@ def test_killed_writer_leaves_readable_file(tmp_path):
     result = run_python(f"""
         import os, signal, numpy as np
         from warpvofdp.grid import Grid
-        from warpvofdp.output import RunWriter
+        from warpvofdp.output.hdf5 import RunWriter
         w = RunWriter({str(tmp_path)!r}, "crash", Grid(cells=(4, 3, 2), lengths=(1.0, 1.0, 1.0)),
                       {{"scene": {{"a": 1}}}}, ["a", "b"])
         w.append_diagnostics(np.arange(6.0).reshape(3, 2))
@@ -156,7 +156,7 @@ def test_summary_round_trip(tmp_path):
 def test_output_modules_do_not_import_rerun():
     result = run_python("""
         import sys
-        import warpvofdp.output, warpvofdp.rerun_log
+        import warpvofdp.output.hdf5, warpvofdp.output.rerun_log
         assert "rerun" not in sys.modules, "rerun imported"
     """)
     assert result.returncode == 0, result.stderr
@@ -164,7 +164,7 @@ def test_output_modules_do_not_import_rerun():
 
 def test_rerun_logger_writes_rrd(tmp_path):
     pytest.importorskip("rerun")
-    from warpvofdp.rerun_log import RerunLogger
+    from warpvofdp.output.rerun_log import RerunLogger
 
     path = tmp_path / "rr" / "demo.rrd"
     with RerunLogger(path) as log:

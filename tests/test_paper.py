@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from warpvofdp.paper import FULL, QUICK, SINGLE_KEYS
-from warpvofdp.suspension import solids_fraction, suspension_volume
+from warpvofdp.paper.runs import FULL, QUICK, SINGLE_KEYS
+from warpvofdp.paper.suspension import solids_fraction, suspension_volume
 
 ROOT = Path(__file__).resolve().parents[1]
 REPORT_FILES = ("report.md", "runs.csv", "fig5_xd_case_f.csv", "fig6_xd_vs_solids.csv", "fig9_xd_coalescence.csv",

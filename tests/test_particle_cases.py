@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from warpvofdp.run import run_case
+from warpvofdp.drivers.run import run_case
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 
@@ -30,7 +30,7 @@ def test_fixed_bed_case_with_the_mapping_filter_stays_on_ergun(tmp_path):
     uniform and conserves the force, so inside the bed nothing changes: Ergun to round-off as
     without it, with the sweeps of the schedule (here the filter acts across, not along the 20 mm
     cells)."""
-    from warpvofdp.mapping_filter import filter_schedule
+    from warpvofdp.stages.mapping_filter import filter_schedule
     summary = run_case(str(CASES / "fixed_bed.py"), {"end_time": "0.5", "mapping_filter_width": "0.012"}, tmp_path,
                        device="cpu", rrd=False)
     m = summary["metrics"]

@@ -5,7 +5,7 @@ import time
 import numpy as np
 import pytest
 
-from warpvofdp.particle_scene import (CollisionNumerics, CollisionParameters, ExcludedSphere, ExplicitParticles,
+from warpvofdp.scene.particles import (CollisionNumerics, CollisionParameters, ExcludedSphere, ExplicitParticles,
                                       ForceModel, LatticeParticles, ParticleSet, RandomParticles, Species,
                                       check_placement, pairs_within)
 from warpvofdp.scene import Domain, Scene, SceneError, TimeControl

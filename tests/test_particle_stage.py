@@ -6,10 +6,10 @@ import h5py
 import numpy as np
 import pytest
 
-from warpvofdp.particle_scene import CollisionParameters, ParticleSet, RandomParticles, Species
-from warpvofdp.run import run_case
+from warpvofdp.scene.particles import CollisionParameters, ParticleSet, RandomParticles, Species
+from warpvofdp.drivers.run import run_case
 from warpvofdp.scene import Domain, OutputControl, Scene, TimeControl
-from warpvofdp.solver import Simulation
+from warpvofdp.simulation import Simulation
 
 CASE = Path(__file__).resolve().parents[1] / "cases" / "granular_box.py"
 
@@ -91,6 +91,6 @@ def test_granular_box_inelastic_dissipates(tmp_path):
 @pytest.mark.parametrize("bad, field", [({"solids_fraction": "0.7"}, "solids_fraction"),
                                         ({"e_n": "1.5"}, "e_n")])
 def test_granular_box_bad_parameters(bad, field, tmp_path):
-    from warpvofdp.run import InputError
+    from warpvofdp.drivers.run import InputError
     with pytest.raises(InputError, match=field):
         run_case(str(CASE), bad, tmp_path, device="cpu", rrd=False)

@@ -7,9 +7,9 @@ import pytest
 import warp as wp
 
 from particle_helpers import make_stage, run
-from warpvofdp.particle_scene import (CollisionNumerics, CollisionParameters, ParticleSet, RandomParticles,
+from warpvofdp.scene.particles import (CollisionNumerics, CollisionParameters, ParticleSet, RandomParticles,
                                       Species)
-from warpvofdp.particles import NeighbourListOverflow, ParticleStage
+from warpvofdp.stages.particles import NeighbourListOverflow, ParticleStage
 from warpvofdp.scene import Domain
 
 D = 400e-6
@@ -107,7 +107,7 @@ def test_neighbour_overflow_stops_with_the_fix_named():
 def test_skin_violation_is_counted():
     # a heavy sphere (100x denser) hits a light one at rest: the light one leaves at ~2 m/s,
     # beyond its reach of skin_factor dt max(|v|, v_rms) = 1 x 1 ms x 0.71 m/s
-    from warpvofdp.particle_scene import Species as S
+    from warpvofdp.scene.particles import Species as S
     st = make_stage([[0.009, 0.01, 0.01], [0.0101, 0.01, 0.01]], [[1.0, 0, 0], [0, 0, 0]], dt=1e-3,
                     species=[0, 1], species_list=(S(1e-3, 250000.0), S(1e-3, 2500.0)), skin_factor=1.0,
                     skin_reference=1.0)

@@ -30,11 +30,11 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpvofdp.flow import BoundaryData
+from warpvofdp.stages.flow import BoundaryData
 from warpvofdp.grid import Grid
 from warpvofdp.kernels.pressure import poisson_kernels
-from warpvofdp.linear import ConjugateGradient, SlabJacobiPreconditioner
-from warpvofdp.pressure import PoissonOperator, make_pressure_preconditioner
+from warpvofdp.solvers.linear import ConjugateGradient, SlabJacobiPreconditioner
+from warpvofdp.solvers.pressure import PoissonOperator, make_pressure_preconditioner
 from warpvofdp.scene import Boundaries, Domain, Fluid, Outflow, Scene, TimeControl
 
 DEVICE = "cpu"

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpvofdp.prescribed import PrescribedFlow
+from warpvofdp.scene.prescribed import PrescribedFlow
 from warpvofdp.scene import Domain, Fluid, Numerics, Scene, SceneError, TimeControl
-from warpvofdp.solver import Simulation
+from warpvofdp.simulation import Simulation
 
 
 def scene(flow, cells=(12, 10, 14), lengths=(1.0, 1.0, 1.0), **kw):

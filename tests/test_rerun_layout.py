@@ -4,7 +4,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from warpvofdp.run import _rerun_layout
+from warpvofdp.drivers.run import _rerun_layout
 
 pytest.importorskip("rerun")
 
@@ -31,7 +31,7 @@ def test_single_phase_shows_its_convergence_series_and_no_clouds():
 def test_the_layout_is_stored_in_the_recording(tmp_path):
     from rerun.chunk import RrdReader
 
-    from warpvofdp.rerun_log import RerunLogger
+    from warpvofdp.output.rerun_log import RerunLogger
 
     path = tmp_path / "run.rrd"
     with RerunLogger(path) as rec:

@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from warpvofdp.params import Param, ParameterError, parse_assignments, resolve
+from warpvofdp.scene.params import Param, ParameterError, parse_assignments, resolve
 from warpvofdp.scene import (Boundaries, Domain, Fluid, Inflow, Numerics, Outflow, Scene, SceneError,
                              TimeControl)
 

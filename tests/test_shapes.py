@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpvofdp.prescribed import PrescribedFlow
+from warpvofdp.scene.prescribed import PrescribedFlow
 from warpvofdp.scene import Domain, Fluid, Scene, SceneError, TimeControl
-from warpvofdp.shapes import Box, Cylinder, HalfSpace, Sphere, VOFOptions, liquid_fraction
-from warpvofdp.solver import Simulation
+from warpvofdp.scene.shapes import Box, Cylinder, HalfSpace, Sphere, VOFOptions, liquid_fraction
+from warpvofdp.simulation import Simulation
 
 AIR, WATER = Fluid(1.2, 1.8e-5), Fluid(1000.0, 1e-3)
 

@@ -14,8 +14,8 @@ import h5py
 import numpy as np
 import pytest
 
-from warpvofdp.params import resolve
-from warpvofdp.run import load_case
+from warpvofdp.scene.params import resolve
+from warpvofdp.drivers.run import load_case
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE = ROOT / "cases" / "single_bubble.py"
@@ -90,7 +90,7 @@ def test_time_average_weights_by_time_not_by_row():
     """Syncs crowd before each snapshot (single steps): the average is the trapezoidal one over
     the window, so ten rows packed at the end weigh what their span weighs.  y = t on
     [0, 1]: exactly 0.5 whatever the sampling; a plain row mean gives 0.81 here."""
-    from warpvofdp.bubble_series import time_average
+    from warpvofdp.analysis.bubble_series import time_average
     t = np.concatenate([np.linspace(0.0, 0.9, 4), np.linspace(0.91, 1.0, 10)])
     assert time_average(t, t, 0.0, 1.0) == pytest.approx(0.5, rel=1e-12)
     assert np.mean(t) > 0.6

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from warpvofdp.kernels.diagnostics import DIAGNOSTIC_NAMES
-from warpvofdp.run import build_scene, load_case
-from warpvofdp.solver import Simulation
+from warpvofdp.drivers.run import build_scene, load_case
+from warpvofdp.simulation import Simulation
 
 DUCT = load_case("cases/duct_flow.py")
 

@@ -10,10 +10,10 @@ import pytest
 import warp as wp
 
 from warpvofdp.kernels.diagnostics import DIAGNOSTIC_NAMES
-from warpvofdp.output import RunWriter
+from warpvofdp.output.hdf5 import RunWriter
 from warpvofdp.scene import Boundaries, Domain, FreeSlip, Fluid, Inflow, Numerics, Outflow, Scene, SceneError, \
     TimeControl
-from warpvofdp.solver import Simulation
+from warpvofdp.simulation import Simulation
 
 
 @wp.kernel

@@ -5,8 +5,8 @@ Counted, not grepped: every ``wp.launch`` is recorded with the module that defin
 kernel's function (``warpvofdp.kernels.vof`` for the VOF kernels, ``warpvofdp.kernels.smoothing``
 for smoothing, curvature and the surface force), and every Warp array constructed (the
 ``wp.array`` constructor, through which ``wp.zeros``, ``wp.full``, ``wp.clone``... all go)
-with the first module outside Warp on the call stack (``warpvofdp.vof``,
-``warpvofdp.surface_tension``).  Each test also
+with the first module outside Warp on the call stack (``warpvofdp.stages.vof``,
+``warpvofdp.stages.surface_tension``).  Each test also
 runs the counted scene's positive control, so a counter that saw nothing cannot pass.
 """
 import sys
@@ -15,11 +15,11 @@ import pytest
 import warp as wp
 
 from warpvofdp.scene import Boundaries, Domain, FreeSlip, Fluid, OutputControl, Scene, TimeControl
-from warpvofdp.shapes import Sphere
-from warpvofdp.solver import Simulation
+from warpvofdp.scene.shapes import Sphere
+from warpvofdp.simulation import Simulation
 
 VOF_KERNELS, SURFACE_KERNELS = "warpvofdp.kernels.vof", "warpvofdp.kernels.smoothing"
-VOF_HOST, SURFACE_HOST = "warpvofdp.vof", "warpvofdp.surface_tension"
+VOF_HOST, SURFACE_HOST = "warpvofdp.stages.vof", "warpvofdp.stages.surface_tension"
 
 
 @pytest.fixture

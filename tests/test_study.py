@@ -10,7 +10,7 @@ import types
 
 import pytest
 
-from warpvofdp.study import observed_orders, richardson_extrapolation, run_study
+from warpvofdp.drivers.study import observed_orders, richardson_extrapolation, run_study
 
 HAVE_MPL = importlib.util.find_spec("matplotlib") is not None
 RES = [8, 16, 32, 64]
@@ -112,7 +112,7 @@ def test_png_skipped_without_matplotlib(tmp_path, monkeypatch, caplog):
     # A None entry in sys.modules makes `import matplotlib...` raise ImportError.
     for mod in ("matplotlib", "matplotlib.figure", "matplotlib.backends.backend_agg"):
         monkeypatch.setitem(sys.modules, mod, None)
-    with caplog.at_level("WARNING", logger="warpvofdp.study"):
+    with caplog.at_level("WARNING", logger="warpvofdp.drivers.study"):
         run_study("c", [4, 8], tmp_path, run_case=FakeRunCase())
     assert not (tmp_path / "study.png").exists()
     assert (tmp_path / "study.csv").exists()
@@ -120,16 +120,16 @@ def test_png_skipped_without_matplotlib(tmp_path, monkeypatch, caplog):
 
 
 def test_orders_logged(tmp_path, caplog):
-    with caplog.at_level("INFO", logger="warpvofdp.study"):
+    with caplog.at_level("INFO", logger="warpvofdp.drivers.study"):
         run_study("c", [4, 8], tmp_path, run_case=FakeRunCase())
     assert "observed order of velocity_l2_error" in caplog.text
 
 
 def test_default_run_case_is_imported_lazily(tmp_path, monkeypatch):
     fake = FakeRunCase()
-    mod = types.ModuleType("warpvofdp.run")
+    mod = types.ModuleType("warpvofdp.drivers.run")
     mod.run_case = fake
-    monkeypatch.setitem(sys.modules, "warpvofdp.run", mod)
+    monkeypatch.setitem(sys.modules, "warpvofdp.drivers.run", mod)
     run_study("c", [4], tmp_path, overrides=None)
     assert fake.calls[0]["overrides"] == {"resolution": "4"}
     assert fake.calls[0]["device"] == "auto"

@@ -20,8 +20,8 @@ from fraction_fields import ball_fraction, plane_fraction
 from frozen_interface import FrozenInterfaceSimulation
 from warpvofdp.grid import Grid
 from warpvofdp.scene import Boundaries, Domain, FreeSlip, Fluid, Numerics, Scene, SceneError, TimeControl
-from warpvofdp.surface_scene import SurfaceTensionOptions, capillary_dt_limit
-from warpvofdp.surface_tension import SurfaceTension, kernel_profile, smoothing_weights
+from warpvofdp.scene.surface import SurfaceTensionOptions, capillary_dt_limit
+from warpvofdp.stages.surface_tension import SurfaceTension, kernel_profile, smoothing_weights
 
 DEVICE = "cpu"
 EPS64 = float(np.finfo(np.float64).eps)
@@ -410,7 +410,7 @@ def test_planar_laplace_equals_thin_slab():
 
 # ---- the stage in the solver --------------------------------------------------------------------
 def drop_scene(sigma, dt=None, cells=(6, 6, 6)):
-    from warpvofdp.shapes import Box, Sphere
+    from warpvofdp.scene.shapes import Box, Sphere
     lengths = tuple(c * 1e-4 for c in cells)
     return Scene(name="drop", domain=Domain(lengths=lengths, cells=cells), liquid=Fluid(1000.0, 1e-3),
                  gas=Fluid(10.0, 1e-5), surface_tension=sigma,
@@ -425,7 +425,7 @@ def test_solver_builds_the_stage_only_with_surface_tension(monkeypatch):
     surface-force kernel launched in a step (launches counted); sigma > 0: the stage runs
     after the VOF stage, adds into the flow stage's face force, and its capillary limit
     caps the device-side dt."""
-    from warpvofdp.solver import Simulation
+    from warpvofdp.simulation import Simulation
 
     launches = []
     real_launch = wp.launch

@@ -4,11 +4,11 @@ import math
 import numpy as np
 import pytest
 
-from warpvofdp.drift_scene import DriftZone
-from warpvofdp.particle_scene import ExplicitParticles, ParticleSet, Species, pairs_within
+from warpvofdp.scene.drift import DriftZone
+from warpvofdp.scene.particles import ExplicitParticles, ParticleSet, Species, pairs_within
 from warpvofdp.scene import Domain, Scene, SceneError, TimeControl
-from warpvofdp.solver import Simulation
-from warpvofdp.suspension import (PAPER_COUNTS, drift_count, drift_volume, make_particles, solids_fraction,
+from warpvofdp.simulation import Simulation
+from warpvofdp.paper.suspension import (PAPER_COUNTS, drift_count, drift_volume, make_particles, solids_fraction,
                                   sphere_volume, suspension_volume)
 
 COLUMN = (0.04, 0.04, 0.10)            # the paper's column [m]

@@ -7,11 +7,11 @@ import pathlib
 import numpy as np
 import pytest
 
-from warpvofdp.prescribed import PrescribedFlow
-from warpvofdp.run import build_scene, load_case
+from warpvofdp.scene.prescribed import PrescribedFlow
+from warpvofdp.drivers.run import build_scene, load_case
 from warpvofdp.scene import Boundaries, Domain, FreeSlip, Fluid, Numerics, OutputControl, Scene, TimeControl
-from warpvofdp.shapes import Sphere, VOFOptions
-from warpvofdp.solver import Simulation
+from warpvofdp.scene.shapes import Sphere, VOFOptions
+from warpvofdp.simulation import Simulation
 
 CASE = pathlib.Path(__file__).resolve().parents[1] / "cases" / "advection_deformation.py"
 FLUID = Fluid(1.0, 1.0)
@@ -79,7 +79,7 @@ def test_planar_mode_equals_a_thin_slab():
 
     def planar(ny):
         s = translation_scene("youngs", "float64", cells=(20, ny, 20), boundaries=slip)
-        from warpvofdp.shapes import Cylinder
+        from warpvofdp.scene.shapes import Cylinder
         return s.replace(interface=(Cylinder("y", (0.35, 0.0, 0.42), 0.2),),
                          prescribed_flow=PrescribedFlow("uniform", period=1.0, velocity=(0.9, 0.0, 0.3),
                                                         reverse=True))

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from warpvofdp.scene import Boundaries, Domain, FreeSlip, Fluid, Numerics, OutputControl, Scene, TimeControl
-from warpvofdp.shapes import Sphere, VOFOptions
-from warpvofdp.solver import Simulation
+from warpvofdp.scene.shapes import Sphere, VOFOptions
+from warpvofdp.simulation import Simulation
 
 LIQUID, GAS = Fluid(1000.0, 0.1), Fluid(10.0, 1e-3)
 

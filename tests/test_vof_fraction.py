@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpvofdp.particle_scene import ExplicitParticles, ParticleSet, Species
+from warpvofdp.scene.particles import ExplicitParticles, ParticleSet, Species
 from warpvofdp.scene import Boundaries, Domain, FreeSlip, Fluid, Numerics, Scene, TimeControl
-from warpvofdp.shapes import Sphere
-from warpvofdp.solver import Simulation
+from warpvofdp.scene.shapes import Sphere
+from warpvofdp.simulation import Simulation
 
 N = 12
 L = 0.012

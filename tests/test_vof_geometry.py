@@ -27,7 +27,7 @@ import warp as wp
 
 from warpvofdp.kernels.vof import (face_flux, plane_alpha, plane_volume, polygon_centroid, reconstruct_kernel, vec3d,
                                    vec4d)
-from warpvofdp.shapes import plane_volume_np
+from warpvofdp.scene.shapes import plane_volume_np
 
 DEVICE = "cpu"
 EPS = float(np.finfo(np.float64).eps)

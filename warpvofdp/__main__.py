@@ -1,4 +1,4 @@
 """``python -m warpvofdp CASE.py [options]`` (see ``--help``)."""
-from .cli import main
+from warpvofdp.cli import main
 
 raise SystemExit(main())

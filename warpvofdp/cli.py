@@ -116,8 +116,8 @@ def _input_error(message: str) -> int:
 
 
 def _run(args) -> int:
-    from .params import ParameterError, describe, parse_assignments
-    from .run import InputError, build_scene, load_case, run_case
+    from warpvofdp.scene.params import ParameterError, describe, parse_assignments
+    from warpvofdp.drivers.run import InputError, build_scene, load_case, run_case
 
     try:
         overrides = parse_assignments(args.set)
@@ -127,7 +127,7 @@ def _run(args) -> int:
             return 0
         scene, _ = build_scene(case, overrides, args.end_time)  # validate before any output or import cost
         if args.rerun_connect:
-            from .rerun_log import RerunLogger
+            from warpvofdp.output.rerun_log import RerunLogger
 
             if not RerunLogger.viewer_reachable(args.rerun_connect):
                 raise InputError(f"--rerun-connect: no Rerun viewer answers at {args.rerun_connect} "
@@ -137,10 +137,10 @@ def _run(args) -> int:
     _setup_logging(args.quiet)
     progress = None
     if not args.quiet:
-        from .progress import ProgressLine
+        from warpvofdp.output.progress import ProgressLine
 
         progress = ProgressLine(scene.time.end_time)
-    from .solver import SimulationDiverged
+    from warpvofdp.simulation import SimulationDiverged
 
     try:
         summary = run_case(args.case, overrides, args.out, args.device, args.end_time, rrd=not args.no_rrd,
@@ -162,9 +162,9 @@ def _run(args) -> int:
 
 
 def _study(args) -> int:
-    from .params import ParameterError, parse_assignments
-    from .run import InputError, build_scene, load_case
-    from .study import run_study
+    from warpvofdp.scene.params import ParameterError, parse_assignments
+    from warpvofdp.drivers.run import InputError, build_scene, load_case
+    from warpvofdp.drivers.study import run_study
 
     try:
         overrides = parse_assignments(args.set)
@@ -183,9 +183,9 @@ def _study(args) -> int:
 
 
 def _paper(args, argv) -> int:
-    from .paper import FULL, QUICK, main_paper
-    from .params import ParameterError, parse_assignments
-    from .run import InputError
+    from warpvofdp.paper.runs import FULL, QUICK, main_paper
+    from warpvofdp.scene.params import ParameterError, parse_assignments
+    from warpvofdp.drivers.run import InputError
 
     if not (args.end_time_factor > 0 and args.end_time_factor <= 1.0):
         return _input_error(f"--end-time-factor: must lie in (0, 1] (got {args.end_time_factor!r})")

@@ -5,7 +5,7 @@ A step, in the paper's order, is::
     choose dt (device) -> [prescribed flow] -> [interface (VOF)] -> [particles] -> [coupling] -> [drift] -> [flow]
                        -> reductions -> diagnostics row (core columns, then each stage's)
 
-Only the stages a scene needs are built (:mod:`warpvofdp.stage` describes
+Only the stages a scene needs are built (:mod:`warpvofdp.stages.stage` describes
 the protocol): no gas, no VOF stage; no particles, no particle stage; a
 prescribed flow or no fluid, no flow stage.  Stages before the flow write
 ``flow.rho``, ``flow.mu`` and add to ``flow.face_force``, then call
@@ -24,12 +24,12 @@ from typing import Callable
 import numpy as np
 import warp as wp
 
-from .flow import FlowStage
-from .grid import Grid
-from .kernels.diagnostics import (ACC_CHANGE2, ACC_MAXU0, ACC_SPEED2, DIAGNOSTIC_NAMES, NUM_ACC,
+from warpvofdp.stages.flow import FlowStage
+from warpvofdp.grid import Grid
+from warpvofdp.kernels.diagnostics import (ACC_CHANGE2, ACC_MAXU0, ACC_SPEED2, DIAGNOSTIC_NAMES, NUM_ACC,
                                   core_diagnostic_names, fraction_divergence_kernel, record_basic_kernel,
                                   record_kernel, reduction_kernels, timestep_kernel, window_change_kernel)
-from .scene import Scene
+from warpvofdp.scene.core import Scene
 
 logger = logging.getLogger(__name__)
 
@@ -134,29 +134,29 @@ class Simulation:
         ask for what it needs (``flow.request_face_force()``)."""
         scene, stages = self.scene, []
         if scene.prescribed_flow is not None:
-            from .prescribed import PrescribedFlowStage
+            from warpvofdp.stages.prescribed import PrescribedFlowStage
             self.velocity = PrescribedFlowStage(self)
             stages.append(self.velocity)
         if scene.gas is not None:
-            from .vof import VOFStage
+            from warpvofdp.stages.vof import VOFStage
             vof = VOFStage(self)
             stages.append(vof)
             if scene.surface_tension > 0.0 and self.flow is not None:
                 # smoothing, curvature and the surface force, on the F just advected
-                from .surface_tension import SurfaceTension
+                from warpvofdp.stages.surface_tension import SurfaceTension
                 stages.append(SurfaceTension(scene, self.grid, self.real, self.device, vof.F, self.flow))
         if scene.particles is not None:
-            from .particles import ParticleStage
+            from warpvofdp.stages.particles import ParticleStage
             particles = ParticleStage(self)
             stages.append(particles)
             if self.flow is not None:
                 # the fluid forces replace the particles' gravity kick; the coupling stage maps
-                # eps_f and the reaction force after their move (warpvofdp.coupling)
-                from .coupling import CouplingStage
+                # eps_f and the reaction force after their move (warpvofdp.stages.coupling)
+                from warpvofdp.stages.coupling import CouplingStage
                 stages.append(CouplingStage(self, particles, scene.particles.forces, scene.particles.coupling))
             if scene.particles.drift_zone is not None:
-                # eq 22's drift volume, counted on the device each step (warpvofdp.drift)
-                from .drift import DriftStage
+                # eq 22's drift volume, counted on the device each step (warpvofdp.stages.drift)
+                from warpvofdp.stages.drift import DriftStage
                 stages.append(DriftStage(self, particles))
         if self.flow is not None:
             stages.append(self.flow)

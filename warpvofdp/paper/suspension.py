@@ -32,9 +32,9 @@ import math
 
 import numpy as np
 
-from .drift_scene import DriftZone
-from .params import Param
-from .particle_scene import CollisionParameters, ExcludedSphere, ParticleSet, RandomParticles, Species
+from warpvofdp.scene.drift import DriftZone
+from warpvofdp.scene.params import Param
+from warpvofdp.scene.particles import CollisionParameters, ExcludedSphere, ParticleSet, RandomParticles, Species
 
 PAPER_DIAMETER = 400e-6          # [m]
 PAPER_DENSITY = 3000.0           # [kg/m^3]

@@ -31,13 +31,13 @@ import time as wallclock
 import numpy as np
 import warp as wp
 
-from .kernels.vof import (ACC_GAS, ACC_GAS0, ACC_RUN_CLIP, ACC_RUN_DRIFT, MOM_CELLS, MOM_G, MOM_GU, MOM_GV, MOM_GW,
+from warpvofdp.kernels.vof import (ACC_GAS, ACC_GAS0, ACC_RUN_CLIP, ACC_RUN_DRIFT, MOM_CELLS, MOM_G, MOM_GU, MOM_GV, MOM_GW,
                           MOM_GX, MOM_GXX, MOM_GXY, MOM_GXZ, MOM_GY, MOM_GYY, MOM_GYZ, MOM_GZ, MOM_GZZ, NUM_ACC,
                           NUM_MOM, advect_kernel, begin_step_kernel, bubble_kernels, face_flux_kernels, finish_kernel,
                           interface_point_kernels, reconstruct_kernel, record_kernel, vec3d, vec4d)
-from .kernels.vof_fraction import advect_fraction_kernel, fluid_start_kernel
-from .scene import FACE_NAMES
-from .shapes import liquid_fraction, vof_options
+from warpvofdp.kernels.vof_fraction import advect_fraction_kernel, fluid_start_kernel
+from warpvofdp.scene.core import FACE_NAMES
+from warpvofdp.scene.shapes import liquid_fraction, vof_options
 
 logger = logging.getLogger(__name__)
 

@@ -2,7 +2,7 @@
 
 A case file is a small Python module with
 
-- ``PARAMETERS``: a tuple of :class:`warpvofdp.params.Param`;
+- ``PARAMETERS``: a tuple of :class:`warpvofdp.scene.params.Param`;
 - ``build(p) -> Scene``: the scene for the parameter values ``p`` (a namespace);
 - optionally ``metrics(sim, p) -> dict[str, float]``: verification metrics
   computed from the final state, written to ``summary.json``;
@@ -25,10 +25,10 @@ import types
 import numpy as np
 import warp as wp
 
-from . import __version__
-from .params import ParameterError, resolve
-from .scene import Scene, SceneError
-from .solver import Simulation, SimulationDiverged, resolve_device
+from warpvofdp import __version__
+from warpvofdp.scene.params import ParameterError, resolve
+from warpvofdp.scene.core import Scene, SceneError
+from warpvofdp.simulation import Simulation, SimulationDiverged, resolve_device
 
 logger = logging.getLogger(__name__)
 
@@ -78,7 +78,7 @@ def run_case(case_path: str, overrides: dict[str, str] | None = None, out_dir: p
              device: str = "auto", end_time: float | None = None, rrd: bool = True,
              progress=None, rerun_url: str | None = None) -> dict:
     """Run a case and return its summary (also written to ``out_dir/summary.json``)."""
-    from .output import RunWriter, write_summary
+    from warpvofdp.output.hdf5 import RunWriter, write_summary
 
     case = load_case(case_path)
     scene, p = build_scene(case, dict(overrides or {}), end_time)
@@ -97,7 +97,7 @@ def run_case(case_path: str, overrides: dict[str, str] | None = None, out_dir: p
     writer = RunWriter(out_dir, scene.name, sim.grid, attrs, list(sim.diagnostic_names))
     rerun = None
     if rrd or rerun_url:
-        from .rerun_log import RerunLogger
+        from warpvofdp.output.rerun_log import RerunLogger
         rerun = RerunLogger(out_dir / f"{scene.name}.rrd" if rrd else None,
                             application_id=f"warpvofdp_{scene.name}", connect_url=rerun_url)
         rerun.send_layout(*_rerun_layout(sim), with_slice=hasattr(case, "slice_field") or sim.flow is not None)

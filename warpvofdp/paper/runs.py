@@ -25,7 +25,7 @@ Layout of the output folder ``DIR``::
 A run whose ``summary.json`` says ``completed`` with the same parameters is reused unless
 ``rerun``; ``only`` runs a subset (the rest is reused if present), so a long set can be
 split over several invocations into one folder, and ``report_only`` writes the report from
-what the folder holds.  The report (:mod:`warpvofdp.paper_report`) needs only ``summary.json``
+what the folder holds.  The report (:mod:`warpvofdp.paper.report`) needs only ``summary.json``
 and the two CSVs of each run, which ``export`` copies elsewhere without the HDF5 and Rerun files.
 """
 from __future__ import annotations
@@ -40,8 +40,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .output import atomic_write_text
-from .suspension import PAPER_COUNTS, PAPER_DIAMETER
+from warpvofdp.output.hdf5 import atomic_write_text
+from warpvofdp.paper.suspension import PAPER_COUNTS, PAPER_DIAMETER
 
 logger = logging.getLogger(__name__)
 
@@ -116,8 +116,8 @@ def _reusable(folder: pathlib.Path, case_path: pathlib.Path, run: PaperRun, end_
         return None
     if not summary.get("completed"):
         return None
-    from .params import resolve
-    from .run import load_case
+    from warpvofdp.scene.params import resolve
+    from warpvofdp.drivers.run import load_case
 
     wanted = vars(resolve(load_case(case_path).PARAMETERS, run.overrides))
     have = summary.get("parameters", {})
@@ -134,8 +134,8 @@ def run_set(out: pathlib.Path, runs: list[PaperRun], device: str = "auto", only:
             cases_dir: pathlib.Path | None = None, say=print) -> dict[str, dict]:
     """Run (or reuse) the runs of ``runs`` whose key is in ``only`` (all if None) into
     ``out/runs/<key>``; ``say`` gets one progress line per run.  Returns the summaries."""
-    from .run import run_case
-    from .solver import SimulationDiverged
+    from warpvofdp.drivers.run import run_case
+    from warpvofdp.simulation import SimulationDiverged
 
     cases = find_cases_dir(cases_dir)
     todo = [r for r in runs if only is None or r.key in only]
@@ -145,8 +145,8 @@ def run_set(out: pathlib.Path, runs: list[PaperRun], device: str = "auto", only:
         case_path = cases / run.case
         end_time = None
         if end_time_factor != 1.0:
-            from .params import resolve
-            from .run import load_case
+            from warpvofdp.scene.params import resolve
+            from warpvofdp.drivers.run import load_case
             end_time = end_time_factor * resolve(load_case(case_path).PARAMETERS, run.overrides).end_time
         summary = None if rerun else _reusable(folder, case_path, run, end_time)
         head = f"[{n}/{len(todo)}] {run.label} ({run.case} {' '.join(f'{k}={v}' for k, v in run.overrides.items())})"
@@ -265,7 +265,7 @@ def main_paper(out: pathlib.Path, quick: bool = False, device: str = "auto", onl
             with open(out / "commands.txt", "a") as fh:
                 fh.write(command + "\n")
         run_set(out, runs, device, only, rerun, rrd, end_time_factor, cases_dir, say)
-    from .paper_report import write_report
+    from warpvofdp.paper.report import write_report
 
     path = write_report(out, runs, quick, command)
     say(f"report: {path}")

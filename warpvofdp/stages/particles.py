@@ -83,14 +83,14 @@ from typing import Callable
 import numpy as np
 import warp as wp
 
-from .kernels.collisions import (A_LIMIT_STEPS, A_MAX_CANDIDATES, A_SKIN_STEPS, C_DIRTY0, C_LIMIT, C_NBR_MAX,
+from warpvofdp.kernels.collisions import (A_LIMIT_STEPS, A_MAX_CANDIDATES, A_SKIN_STEPS, C_DIRTY0, C_LIMIT, C_NBR_MAX,
                                  C_PAIR, C_PEND0, C_PUSH, C_ROUNDS, C_SKIN, C_STOPPED, C_WALL, NUM_ALARMS, NUM_CTL,
                                  NUM_STATS, NUM_TOTALS, S_KE, S_KR, S_NMOVING, S_OVERLAP, S_PUSH, S_SKIN, S_V2,
                                  S_VMAX, S_VX, S_VY, S_VZ, TOTAL_NAMES, alarm_kernel, candidate_kernel,
                                  finish_kernels, round_kernels, step_kernels)
-from .kernels.particles import DIAGNOSTIC_NAMES, kick_kernel, reach_kernels, summary_kernels
-from .particle_scene import ParticleSet
-from .solver import SimulationDiverged
+from warpvofdp.kernels.particles import DIAGNOSTIC_NAMES, kick_kernel, reach_kernels, summary_kernels
+from warpvofdp.scene.particles import ParticleSet
+from warpvofdp.simulation import SimulationDiverged
 
 logger = logging.getLogger(__name__)
 
@@ -131,7 +131,7 @@ class ParticleStage:
 
     @classmethod
     def standalone(cls, particles: ParticleSet, domain, gravity, dt: wp.array, device=None) -> "ParticleStage":
-        """A stage outside a :class:`~warpvofdp.solver.Simulation`: ``domain`` a
+        """A stage outside a :class:`~warpvofdp.simulation.Simulation`: ``domain`` a
         :class:`~warpvofdp.scene.Domain` (its box is the walls), ``gravity`` [m/s^2], ``dt``
         a one-element device array [s]."""
         stage = cls.__new__(cls)
@@ -348,7 +348,7 @@ class ParticleStage:
 
     def point_colours(self, state: dict[str, np.ndarray]) -> np.ndarray:
         """(n, 3) uint8 colours of the Rerun cloud from :meth:`host_state`: by speed.  A stage
-        that knows more (the drift zone, :mod:`warpvofdp.drift`) may replace this method."""
+        that knows more (the drift zone, :mod:`warpvofdp.stages.drift`) may replace this method."""
         return speed_colours(np.linalg.norm(state["velocities"], axis=1))
 
     def _sync_row(self, time: float, step: int) -> dict[str, float]:

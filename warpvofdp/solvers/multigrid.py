@@ -2,7 +2,7 @@
 
 ``apply(r, z)`` is one V-cycle for ``A z = r`` from ``z = 0``, with ``A`` the
 cell-centred variable-coefficient Poisson operator of
-:class:`warpvofdp.pressure.PoissonOperator` (face coefficients ``beta``).
+:class:`warpvofdp.solvers.pressure.PoissonOperator` (face coefficients ``beta``).
 
 Choices (and why):
 
@@ -61,7 +61,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from .kernels.multigrid import multigrid_kernels
+from warpvofdp.kernels.multigrid import multigrid_kernels
 
 logger = logging.getLogger(__name__)
 
@@ -155,7 +155,7 @@ class _Level:
 
 class MultigridPreconditioner:
     """One symmetric V-cycle (see the module docstring) for ``operator``, a
-    :class:`warpvofdp.pressure.PoissonOperator`.
+    :class:`warpvofdp.solvers.pressure.PoissonOperator`.
 
     ``singular``: the operator has no Dirichlet (outflow) side; ``nu``: red-black colour pairs
     per smoothing; ``max_coarse``: most cells of the coarsest level.

@@ -1,6 +1,6 @@
 """The report of ``python -m warpvofdp paper``: tables, figures and CSVs from the run folders.
 
-Reads only what :func:`warpvofdp.paper.export` keeps of each run (``summary.json``,
+Reads only what :func:`warpvofdp.paper.runs.export` keeps of each run (``summary.json``,
 ``drift.csv``, ``bubble.csv``), so a report can be made from the union of several
 invocations, on any machine (:func:`write_report`).
 """
@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .output import atomic_write_text
-from .paper import (COALESCENCE_KEYS, PAPER_RE_LEADING, PAPER_RE_SINGLE, PAPER_XD_F, SINGLE_KEYS, XD_TIME, PaperRun,
+from warpvofdp.output.hdf5 import atomic_write_text
+from warpvofdp.paper.runs import (COALESCENCE_KEYS, PAPER_RE_LEADING, PAPER_RE_SINGLE, PAPER_XD_F, SINGLE_KEYS, XD_TIME, PaperRun,
                     read_csv, write_csv)
-from .suspension import value_at
+from warpvofdp.paper.suspension import value_at
 
 
 @dataclass

@@ -2,7 +2,7 @@
 
 Plain data and arithmetic only (no Warp), so :mod:`warpvofdp.scene` can call
 :func:`validate` from ``Scene.__post_init__``.  The device side is
-:mod:`warpvofdp.surface_tension`.
+:mod:`warpvofdp.stages.surface_tension`.
 """
 from __future__ import annotations
 
@@ -10,13 +10,13 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+from warpvofdp.scene.checks import SceneError
+
 SMOOTHING_KERNELS = ("polynomial", "cosine", "biweight")
 SURFACE_FORCES = ("csf", "balanced")
 
 
-def _error(field_name: str, reason: str):
-    """A SceneError (imported here: scene.py imports this module)."""
-    from .scene import SceneError
+def _error(field_name: str, reason: str) -> SceneError:
     return SceneError(field_name, reason)
 
 

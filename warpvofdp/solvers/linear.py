@@ -9,7 +9,7 @@ An *operator* is any object with
 
 A *preconditioner* has ``setup()`` and ``apply(r, z)`` (z = M^-1 r on the box).
 :class:`JacobiPreconditioner` is the simple one; the multigrid V-cycle
-(:mod:`warpvofdp.multigrid`) plugs in through the same two methods.
+(:mod:`warpvofdp.solvers.multigrid`) plugs in through the same two methods.
 
 The solve is capturable in a CUDA graph: the loop runs through
 ``wp.capture_while`` on a device flag, scalars never leave the device, and the
@@ -21,7 +21,7 @@ import logging
 
 import warp as wp
 
-from .kernels.linalg import DOT_CHUNK, PAP, RR, RZ_NEW, cg_kernels, dot_kernels
+from warpvofdp.kernels.linalg import DOT_CHUNK, PAP, RR, RZ_NEW, cg_kernels, dot_kernels
 
 logger = logging.getLogger(__name__)
 
@@ -147,13 +147,13 @@ class SlabJacobiPreconditioner(JacobiPreconditioner):
     duct or tall column belong to modes that vary only along that axis
     (lambda ~ (pi/L)^2 against ~12/dx^2 at the top), which Jacobi-PCG needs
     O(L/dx) iterations to resolve; the coarse solve removes them exactly.
-    Only for the cell-centred Poisson operator (:class:`warpvofdp.pressure.PoissonOperator`;
+    Only for the cell-centred Poisson operator (:class:`warpvofdp.solvers.pressure.PoissonOperator`;
     it reads the operator's face coefficients ``beta``).
     """
 
     def __init__(self, operator, dtype, device, axis: int, bc_kind, singular: bool):
         super().__init__(operator, dtype, device)
-        from .kernels.pressure import slab_kernels
+        from warpvofdp.kernels.pressure import slab_kernels
 
         self.axis = axis
         self.m = operator.box[axis]

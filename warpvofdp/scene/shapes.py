@@ -38,7 +38,7 @@ from typing import Literal, Sequence
 
 import numpy as np
 
-from .scene import FACE_NAMES, SceneError, _finite_vector
+from warpvofdp.scene.checks import FACE_NAMES, SceneError, _finite_vector
 
 Phase = Literal["gas", "liquid"]
 MAX_SPLIT = 4           # octree levels for cells cut by several shapes

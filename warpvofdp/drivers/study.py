@@ -1,7 +1,7 @@
 """Resolution study: error against run time, with observed orders.
 
 :func:`run_study` runs one case at several resolutions (through
-``warpvofdp.run.run_case``, or any callable with its signature), then writes
+``warpvofdp.drivers.run.run_case``, or any callable with its signature), then writes
 into ``out_dir``::
 
     res<r>/             one run directory per resolution (owned by run_case)
@@ -29,7 +29,7 @@ import pathlib
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from .output import atomic_write_text
+from warpvofdp.output.hdf5 import atomic_write_text
 
 logger = logging.getLogger(__name__)
 
@@ -287,7 +287,7 @@ def run_study(
         end_time=..., rrd=...) -> summary`` with summary keys ``case``,
         ``device``, ``precision``, ``cells`` (int), ``steps`` (int),
         ``wall_time_s`` (float) and ``metrics`` (dict of float).  ``None``:
-        ``warpvofdp.run.run_case``, imported on first use.
+        ``warpvofdp.drivers.run.run_case``, imported on first use.
 
     Returns
     -------
@@ -310,7 +310,7 @@ def run_study(
         raise ValueError(f"run_study: duplicate resolutions in {resolutions}")
     res.sort()
     if run_case is None:
-        from warpvofdp.run import run_case  # noqa: PLC0415 (lazy: optional module)
+        from warpvofdp.drivers.run import run_case  # noqa: PLC0415 (lazy: optional module)
 
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

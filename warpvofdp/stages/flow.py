@@ -7,7 +7,7 @@ method with an implicit treatment of the pressure", in incremental form):
    (explicit, or its ``grad u`` half backward-Euler by CG), gravity and the
    old pressure gradient (:mod:`warpvofdp.kernels.momentum`);
 2. pressure Poisson problem ``-div(1/rho grad phi) = -div(u*)/dt`` by PCG
-   (:mod:`warpvofdp.pressure`);
+   (:mod:`warpvofdp.solvers.pressure`);
 3. correction ``u = u* - dt/rho grad phi`` and ``p += phi``.
 
 Material properties ``rho``, ``mu`` are cell-centred device arrays that a
@@ -30,15 +30,15 @@ import logging
 import numpy as np
 import warp as wp
 
-from .grid import Grid
-from .kernels.boundary import pressure_ghost_kernel, scalar_ghost_kernel, velocity_ghost_kernel
-from .kernels.common import BC_CODES
-from .kernels.momentum import correction_kernel, helmholtz_kernels, predictor_kernel
-from .kernels.linalg import cg_kernels
-from .kernels.pressure import poisson_kernels
-from .linear import ConjugateGradient, JacobiPreconditioner
-from .pressure import PoissonOperator, make_pressure_preconditioner
-from .scene import Scene
+from warpvofdp.grid import Grid
+from warpvofdp.kernels.boundary import pressure_ghost_kernel, scalar_ghost_kernel, velocity_ghost_kernel
+from warpvofdp.kernels.common import BC_CODES
+from warpvofdp.kernels.momentum import correction_kernel, helmholtz_kernels, predictor_kernel
+from warpvofdp.kernels.linalg import cg_kernels
+from warpvofdp.kernels.pressure import poisson_kernels
+from warpvofdp.solvers.linear import ConjugateGradient, JacobiPreconditioner
+from warpvofdp.solvers.pressure import PoissonOperator, make_pressure_preconditioner
+from warpvofdp.scene.core import Scene
 
 logger = logging.getLogger(__name__)
 
@@ -47,7 +47,7 @@ def liquid_fraction_needed(scene: Scene) -> bool:
     """True when the flow carries eps_f: particles coupled two-way to the liquid."""
     if scene.particles is None:
         return False
-    from .coupling import two_way_coupled
+    from warpvofdp.stages.coupling import two_way_coupled
     return two_way_coupled(scene)
 
 

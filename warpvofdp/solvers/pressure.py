@@ -15,19 +15,19 @@ the owner calls ``update_coefficients()`` and then the preconditioner's
 Preconditioners (``numerics.pressure_preconditioner``):
 
 - ``multigrid``: one geometric multigrid V-cycle
-  (:class:`warpvofdp.multigrid.MultigridPreconditioner`);
+  (:class:`warpvofdp.solvers.multigrid.MultigridPreconditioner`);
 - ``slab``: Jacobi plus an exact solve on the slab averages along the
-  longest axis (:class:`warpvofdp.linear.SlabJacobiPreconditioner`);
+  longest axis (:class:`warpvofdp.solvers.linear.SlabJacobiPreconditioner`);
 - ``jacobi``: the diagonal.
 """
 from __future__ import annotations
 
 import warp as wp
 
-from .grid import Grid
-from .kernels.pressure import face_coefficient_kernel, poisson_kernels
-from .linear import JacobiPreconditioner, SlabJacobiPreconditioner
-from .multigrid import MultigridPreconditioner
+from warpvofdp.grid import Grid
+from warpvofdp.kernels.pressure import face_coefficient_kernel, poisson_kernels
+from warpvofdp.solvers.linear import JacobiPreconditioner, SlabJacobiPreconditioner
+from warpvofdp.solvers.multigrid import MultigridPreconditioner
 
 PRESSURE_PRECONDITIONERS = ("multigrid", "slab", "jacobi")
 
@@ -36,7 +36,7 @@ class PoissonOperator:
     """A x = -div(beta grad x) on the interior cells (homogeneous ghost BCs).
 
     ``rho`` [kg/m^3]: the ghosted cell densities beta is computed from; ``bc``: the
-    boundary data (:class:`warpvofdp.flow.BoundaryData`: ``fill_pressure``, ``kind``).
+    boundary data (:class:`warpvofdp.stages.flow.BoundaryData`: ``fill_pressure``, ``kind``).
     ``beta[d]`` [m^3/kg] has the shape ``grid.face_shape(d)``.  ``fraction``: with
     two-way coupled particles ``(eps, drag, dt)``, the liquid fraction (cells, ghosts
     filled), the faces' drag coefficients ``[a0, a1, a2]`` [kg/(m^3 s)] and the step's dt

@@ -42,7 +42,7 @@ import math
 
 import warp as wp
 
-from .kernels.filtering import diffusion_sweep_kernel
+from warpvofdp.kernels.filtering import diffusion_sweep_kernel
 
 logger = logging.getLogger(__name__)
 

@@ -39,9 +39,9 @@ from typing import Literal, NamedTuple
 
 import numpy as np
 
-from .coupling_scene import Coupling
-from .drift_scene import DriftZone
-from .scene import SceneError, _finite_vector
+from warpvofdp.scene.coupling import Coupling
+from warpvofdp.scene.drift import DriftZone
+from warpvofdp.scene.checks import SceneError, _finite_vector
 
 DRAG_LAWS = ("ergun_wen_yu", "none")
 SINGLE_SPHERE_DRAG = ("schiller_naumann",)
@@ -156,7 +156,7 @@ class ForceModel:
 
 @dataclass(frozen=True)
 class CollisionNumerics:
-    """Settings of the event-driven collision stage (see :mod:`warpvofdp.particles`).
+    """Settings of the event-driven collision stage (see :mod:`warpvofdp.stages.particles`).
 
     - ``max_neighbours``: capacity of each particle's candidate list, built once
       per fluid step (at solids fraction 0.3 and a reach of 0.1 d a particle has ~8
@@ -427,9 +427,9 @@ class ParticleSet:
     of particle-particle and particle-wall contacts (every face of the domain
     is a wall to the particles); ``forces``: the fluid-force coefficients;
     ``numerics``: :class:`CollisionNumerics`; ``coupling``: how the particles
-    act back on the liquid (:class:`~warpvofdp.coupling_scene.Coupling`: two-way
+    act back on the liquid (:class:`~warpvofdp.scene.coupling.Coupling`: two-way
     or not, the eps_f floor); ``drift_zone``: the drift-volume diagnostic of eq 22
-    (:class:`~warpvofdp.drift_scene.DriftZone`; None: none).
+    (:class:`~warpvofdp.scene.drift.DriftZone`; None: none).
     """
 
     species: tuple[Species, ...]

@@ -1,8 +1,8 @@
 """Scene data of the drift-zone diagnostic: the paper's eq 22 for a suspension under rising bubbles.
 
 Plain data (no Warp), carried by the particle set of the scene
-(``ParticleSet.drift_zone``, :mod:`warpvofdp.particle_scene`) and read by the drift stage
-(:mod:`warpvofdp.drift`).  Deen et al., "Single gas bubbles": "All particles which are
+(``ParticleSet.drift_zone``, :mod:`warpvofdp.scene.particles`) and read by the drift stage
+(:mod:`warpvofdp.stages.drift`).  Deen et al., "Single gas bubbles": "All particles which are
 present above the initial (horizontal) interface of the suspension were assigned to the
 drift zone and from this number of particles N_d the equivalent volume of the initially
 uniform suspension was calculated.  This volume was finally divided by the bubble volume
@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .scene import SceneError
+from warpvofdp.scene.checks import SceneError
 
 
 @dataclass(frozen=True)

@@ -37,11 +37,11 @@ import math
 import numpy as np
 import warp as wp
 
-from .grid import Grid
-from .kernels.smoothing import (NO_CURVATURE, balanced_force_kernel, csf_force_kernel, curvature_kernel,
+from warpvofdp.grid import Grid
+from warpvofdp.kernels.smoothing import (NO_CURVATURE, balanced_force_kernel, csf_force_kernel, curvature_kernel,
                                 extend_curvature_kernel, fill_height_curvature_kernel, height_curvature_kernel,
                                 smoothing_direct_kernel, smoothing_pass_kernel)
-from .surface_scene import SurfaceTensionOptions, capillary_dt_limit, surface_options
+from warpvofdp.scene.surface import SurfaceTensionOptions, capillary_dt_limit, surface_options
 
 logger = logging.getLogger(__name__)
 

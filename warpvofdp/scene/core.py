@@ -12,34 +12,16 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from warpvofdp.scene.checks import FACE_NAMES, SceneError, _finite_vector, _positive
+from warpvofdp.scene.particles import validate_particles
+from warpvofdp.scene.prescribed import validate_prescribed_flow
+from warpvofdp.scene.shapes import validate_interface
+from warpvofdp.scene.surface import capillary_dt_limit, validate as validate_surface_tension
+
 
 # spectral radius of the 1-D diffusion matrix [1 -2 1] with the quadratic
 # no-slip ghost row [-4, 4/3]: 4.6188 for N >= 10 (numpy.linalg.eigvals)
 QUADRATIC_WALL_SPECTRAL_RADIUS = 4.62
-
-
-class SceneError(ValueError):
-    """An invalid scene value.  ``field`` is the dotted path of the culprit."""
-
-    def __init__(self, field_name: str, reason: str):
-        self.field = field_name
-        self.reason = reason
-        super().__init__(f"{field_name}: {reason}")
-
-
-def _positive(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise SceneError(name, f"must be a positive finite number (got {value!r})")
-
-
-def _finite_vector(name: str, value) -> tuple[float, float, float]:
-    try:
-        vec = tuple(float(x) for x in value)
-    except (TypeError, ValueError):
-        raise SceneError(name, f"must be a 3-vector (got {value!r})") from None
-    if len(vec) != 3 or not all(math.isfinite(x) for x in vec):
-        raise SceneError(name, f"must be a finite 3-vector (got {value!r})")
-    return vec
 
 
 @dataclass(frozen=True)
@@ -109,7 +91,6 @@ def Outflow(pressure: float = 0.0) -> Boundary:
     return Boundary("outflow", pressure=pressure)
 
 
-FACE_NAMES = ("x_lo", "x_hi", "y_lo", "y_hi", "z_lo", "z_hi")
 
 
 @dataclass(frozen=True)
@@ -195,9 +176,9 @@ class Numerics:
     Tolerances are relative reductions of the residual 2-norm; ``*_max_iter``
     caps the conjugate-gradient iterations of one solve.  The pressure
     preconditioner is ``multigrid`` (one geometric multigrid V-cycle, see
-    :mod:`warpvofdp.multigrid`), ``slab`` (Jacobi plus an exact coarse
+    :mod:`warpvofdp.solvers.multigrid`), ``slab`` (Jacobi plus an exact coarse
     solve on the slab averages along the longest axis, see
-    :class:`warpvofdp.linear.SlabJacobiPreconditioner`) or ``jacobi``.  ``wall_closure``
+    :class:`warpvofdp.solvers.linear.SlabJacobiPreconditioner`) or ``jacobi``.  ``wall_closure``
     is the no-slip treatment of the tangential velocity: ``linear_ghost``
     (u_ghost = 2 u_wall - u_1, first-order *relative* error in the wall cell)
     or ``second_order`` (quadratic ghost through u_wall, u_1, u_2).
@@ -258,15 +239,15 @@ class Scene:
     - ``liquid``: the continuous phase; None only for a scene without a flow
       solve (a ``prescribed_flow``, or particles alone: a dry granular gas).
     - ``gas`` and ``interface``: a second fluid, tracked by PLIC VOF from the
-      initial shapes (:mod:`warpvofdp.shapes`); ``surface_tension`` [N/m] > 0
+      initial shapes (:mod:`warpvofdp.scene.shapes`); ``surface_tension`` [N/m] > 0
       adds the surface force (needs a gas); ``vof``: the VOF stage's options
-      (None: the defaults of :class:`warpvofdp.shapes.VOFOptions`); ``surface``:
+      (None: the defaults of :class:`warpvofdp.scene.shapes.VOFOptions`); ``surface``:
       the surface force's (None: the defaults of
-      :class:`warpvofdp.surface_scene.SurfaceTensionOptions`, the paper's CSF).
+      :class:`warpvofdp.scene.surface.SurfaceTensionOptions`, the paper's CSF).
     - ``prescribed_flow``: an analytic velocity field in place of the
-      Navier-Stokes solve (:mod:`warpvofdp.prescribed`), for advection tests.
+      Navier-Stokes solve (:mod:`warpvofdp.stages.prescribed`), for advection tests.
     - ``particles``: hard-sphere discrete particles
-      (:mod:`warpvofdp.particle_scene`).
+      (:mod:`warpvofdp.scene.particles`).
     """
 
     name: str
@@ -305,18 +286,14 @@ class Scene:
         if self.surface_tension > 0.0 and self.gas is None:
             raise SceneError("surface_tension", "surface tension needs a gas (scene.gas is None)")
         _finite_vector("gravity", self.gravity)
-        # the optional physics validates itself in its own module (imported only when used)
+        # the optional physics validates itself in its own module
         if self.interface or self.gas is not None or self.vof is not None:
-            from .shapes import validate_interface
             validate_interface(self)
         if self.surface is not None:
-            from .surface_scene import validate
-            validate(self)
+            validate_surface_tension(self)
         if self.prescribed_flow is not None:
-            from .prescribed import validate_prescribed_flow
             validate_prescribed_flow(self)
         if self.particles is not None:
-            from .particle_scene import validate_particles
             validate_particles(self)
         self._check_fixed_dt()
 
@@ -362,8 +339,7 @@ class Scene:
     def capillary_dt_limit(self) -> float:
         """Brackbill's capillary limit sqrt((rho_l + rho_g) dx^3 / (4 pi sigma)) [s], dx the
         smallest spacing of the axes more than one cell thick; +inf without surface tension
-        (:func:`warpvofdp.surface_scene.capillary_dt_limit`)."""
-        from .surface_scene import capillary_dt_limit
+        (:func:`warpvofdp.scene.surface.capillary_dt_limit`)."""
         return capillary_dt_limit(self)
 
     def _check_fixed_dt(self) -> None:

@@ -1,7 +1,7 @@
 """Host-side helpers for the per-bubble time series of the VOF stage (case metrics).
 
 The VOF stage keeps every sync's bubble table (``VOFStage.bubble_history``: one dict of
-columns per sync, :data:`warpvofdp.vof.BUBBLE_COLUMNS`).  Syncs are not evenly spaced in time
+columns per sync, :data:`warpvofdp.stages.vof.BUBBLE_COLUMNS`).  Syncs are not evenly spaced in time
 (the solver steps singly before each field output, and an adaptive dt changes the spacing),
 so averages over a time window are time-weighted here, not means over rows.
 """

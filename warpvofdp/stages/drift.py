@@ -1,7 +1,7 @@
 """The drift stage: the drift volume X_d of eq 22, counted on the device every step.
 
 Built by the solver after the particle stage when the particle set has a
-``drift_zone`` (:class:`warpvofdp.drift_scene.DriftZone`).  It moves nothing (``step``
+``drift_zone`` (:class:`warpvofdp.scene.drift.DriftZone`).  It moves nothing (``step``
 is empty); each step's ``record`` counts the particles above the zone's ``top`` (one
 grid-stride pass, a few float64 atomics) and writes two diagnostics columns:
 
@@ -19,8 +19,8 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from .kernels.drift import drift_kernels
-from .particles import speed_colours
+from warpvofdp.kernels.drift import drift_kernels
+from warpvofdp.stages.particles import speed_colours
 
 #: colour of the drift zone's particles in the Rerun cloud (RGB)
 DRIFT_COLOUR = (240, 80, 30)

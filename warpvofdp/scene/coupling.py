@@ -1,14 +1,14 @@
 """Scene data of the particle-liquid coupling: which fluid forces act and how they feed back.
 
 Plain data (no Warp), carried by the particle set of the scene
-(:mod:`warpvofdp.particle_scene`) and read by :mod:`warpvofdp.coupling`.
+(:mod:`warpvofdp.scene.particles`) and read by :mod:`warpvofdp.stages.coupling`.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
-from .scene import SceneError
+from warpvofdp.scene.checks import SceneError
 
 
 @dataclass(frozen=True)
@@ -29,7 +29,7 @@ class Coupling:
     full width at half maximum delta_f for the whole mapping kernel (trilinear
     weights included; Capecelatro & Desjardins 2013), applied as explicit
     diffusion sweeps that conserve the mapped volume and force
-    (:mod:`warpvofdp.mapping_filter`); typically a few particle diameters.  A
+    (:mod:`warpvofdp.stages.mapping_filter`); typically a few particle diameters.  A
     width not above the cell size filters nothing.
     """
 

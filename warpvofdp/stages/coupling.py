@@ -16,7 +16,7 @@ every particle is fixed, eps_f is mapped once at construction and only the
 reaction force is mapped each step.
 
 With ``Coupling.mapping_filter_width`` > 0 the mapped fields are filtered
-(:mod:`warpvofdp.mapping_filter`, the same diffusion sweeps on every lattice):
+(:mod:`warpvofdp.stages.mapping_filter`, the same diffusion sweeps on every lattice):
 the solids fraction 1 - eps before the floor, and the reaction force with the
 faces' drag coefficients, mapped into this stage's own face arrays, filtered on
 each component's unknown faces and then added to ``flow.face_force`` (which may
@@ -32,12 +32,12 @@ import logging
 import numpy as np
 import warp as wp
 
-from .coupling_scene import Coupling
-from .kernels.linalg import cg_kernels
-from .kernels.particle_forces import (NUM_STATS, STAT_EPS_MIN, STAT_EPS_SUM, STAT_FLOOR_CELLS, STAT_RE_MAX,
+from warpvofdp.scene.coupling import Coupling
+from warpvofdp.kernels.linalg import cg_kernels
+from warpvofdp.kernels.particle_forces import (NUM_STATS, STAT_EPS_MIN, STAT_EPS_SUM, STAT_FLOOR_CELLS, STAT_RE_MAX,
                                       coupling_record_kernel, mapping_kernels, particle_fluid_kernel,
                                       reset_statistics)
-from .mapping_filter import MappingFilter
+from warpvofdp.stages.mapping_filter import MappingFilter
 
 logger = logging.getLogger(__name__)
 

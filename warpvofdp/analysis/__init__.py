@@ -1,0 +1,1 @@
+"""Host-side analysis for case metrics: analytic references, per-bubble time series."""

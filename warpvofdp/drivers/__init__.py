@@ -1,0 +1,1 @@
+"""Drivers: run one case file, a resolution study."""

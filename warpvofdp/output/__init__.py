@@ -1,0 +1,1 @@
+"""Output: the HDF5 file and XDMF sidecar, summary.json, the Rerun recording, the terminal progress line."""

@@ -1,0 +1,1 @@
+"""Linear solvers: matrix-free preconditioned conjugate gradients, the multigrid V-cycle, the pressure operator."""
