@@ -68,7 +68,7 @@ def main() -> int:
     scene, p = build_scene(case, {"layout": "leading", "surface_force": "balanced",
                                   "resolution": str(args.resolution), "field_interval": "0"})
     sim = Simulation(scene, args.device)
-    stage = next(s for s in sim.stages if s.name == "surface_tension")
+    stage = sim.stage("surface_tension")
     if not p.dt:
         ap.error("the case's dt must be fixed (its default, 5e-5 s)")
     steps = max(1, int(round(args.interval / p.dt)))

@@ -57,7 +57,7 @@ class System:
     """The Poisson operator of ``sim`` in precision ``real`` (rho copied, beta recomputed)."""
 
     def __init__(self, sim, real):
-        flow, dev = sim.flow, sim.device
+        flow, dev = sim.stage("flow"), sim.device
         self.real, self.device = real, dev
         self.bc = BoundaryData(sim.scene, sim.grid, real, dev)
         self.rho = wp.array(flow.rho.numpy().astype(np.float64), dtype=real, device=dev)
@@ -197,18 +197,18 @@ def main() -> None:
         sim.advance(args.steps)
         # one more step, eagerly, keeping the pressure solve's right-hand side
         kept = {}
-        solve = sim.flow.pressure_cg.solve
+        solve = sim.stage("flow").pressure_cg.solve
 
         def keep(x):
-            kept["b"] = sim.flow.pressure_cg.residual.numpy().copy()
+            kept["b"] = sim.stage("flow").pressure_cg.residual.numpy().copy()
             solve(x)
 
-        sim.flow.pressure_cg.solve = keep
+        sim.stage("flow").pressure_cg.solve = keep
         graph, sim._graph = sim._graph, None
         sim.advance(1)
         sim._graph = graph
-        sim.flow.pressure_cg.solve = solve
-        run_iterations = sim.flow.pressure_cg.result()[0]
+        sim.stage("flow").pressure_cg.solve = solve
+        run_iterations = sim.stage("flow").pressure_cg.result()[0]
         b = kept["b"]
         if args.save_rhs:
             np.save(args.save_rhs, b)

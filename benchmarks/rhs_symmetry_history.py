@@ -17,7 +17,7 @@ from pcg_residuals import asymmetry, interior
 pre = sys.argv[1]
 scene, _ = build_scene(load_case(ROOT / "cases" / "duct_flow.py"), {"resolution": "40", "pressure_preconditioner": pre})
 sim = Simulation(scene, "cpu", use_graph=False)
-flow = sim.flow; solve = flow.pressure_cg.solve; kept = {}
+flow = sim.stage("flow"); solve = flow.pressure_cg.solve; kept = {}
 def keep(x):
     kept["b"] = flow.pressure_cg.residual.numpy().astype(np.float64); solve(x)
 flow.pressure_cg.solve = keep

@@ -52,11 +52,11 @@ with wp.ScopedDevice(device):
     sim._capture()
     sim.advance(steps)
     print(f"{steps} steps in {time.time() - t0:.0f} s", flush=True)
-    snap = {(id(o), k): a.numpy().copy() for o in (sim, sim.flow) for k, a in arrays(o).items()}
-    flow = sim.flow
+    snap = {(id(o), k): a.numpy().copy() for o in (sim, sim.stage("flow")) for k, a in arrays(o).items()}
+    flow = sim.stage("flow")
 
     def restore():
-        for o in (sim, sim.flow):
+        for o in (sim, sim.stage("flow")):
             for k, a in arrays(o).items():
                 a.assign(snap[(id(o), k)])
 

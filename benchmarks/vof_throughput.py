@@ -54,7 +54,7 @@ def main() -> None:
                 VOFStage.face_fluxes = layout == "faces"
                 scene, _ = build_scene(case, {"resolution": str(n), "normal": normal, "precision": args.precision})
                 sim = Simulation(scene, device)
-                vof = next(s for s in sim.stages if s.name == "vof")
+                vof = sim.stage("vof")
                 sim._capture()
                 sim.advance(1)
                 sim.read_diagnostics()

@@ -62,7 +62,7 @@ def build(p) -> Scene:
 
 
 def _vof(sim):
-    return next(s for s in sim.stages if s.name == "vof")
+    return sim.stage("vof")
 
 
 def metrics(sim, p) -> dict:

@@ -92,12 +92,12 @@ def build(p) -> Scene:
 
 
 def metrics(sim, p) -> dict:
-    vof = next(s for s in sim.stages if s.name == "vof")
+    vof = sim.stage("vof")
     series = largest_bubble_series(vof.bubble_history)
     t, ar = series["time"], series["aspect_ratio"]
     rise = time_average(t, series["rise_velocity"], float(t[-1]) - p.window, float(t[-1]))
     um = mendelson_velocity(p)
-    speed = max(float(np.abs(a.numpy()).max()) for a in sim.flow.u)
+    speed = max(float(np.abs(a.numpy()).max()) for a in sim.stage("flow").u)
     out = {"rise_velocity": rise, "mendelson_velocity": um, "rise_velocity_error": abs(rise / um - 1.0),
            "reynolds": RHO_L * rise * p.diameter / MU_L, "max_speed_end": speed,
            "gas_volume_drift": vof.summary()["gas_volume_drift"],

@@ -160,7 +160,7 @@ def build(p) -> Scene:
 
 
 def _stage(sim, name):
-    return next(s for s in sim.stages if s.name == name)
+    return sim.stage(name)
 
 
 def _window(times: np.ndarray, window) -> tuple[float, float]:

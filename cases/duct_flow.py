@@ -66,7 +66,7 @@ def _central_plane(sim, p):
     g = sim.grid
     nx, ny, nz = g.cells
     a = 0.5 * p.width
-    w = sim.flow.u[2].numpy()
+    w = sim.stage("flow").u[2].numpy()
     kf = int(round(p.sample_z * nz)) + 1  # z-face at z = (kf - 1) dz
     section = w[1:nx + 1, 1:ny + 1, kf]
     rows = [ny // 2, ny // 2 + 1] if ny % 2 == 0 else [(ny + 1) // 2]  # 1-based rows nearest y = a
@@ -82,7 +82,7 @@ def metrics(sim, p) -> dict:
     rel = np.abs(numeric - exact) / exact
     # mean pressure gradient between 0.5 L and sample_z L, from section-averaged cell pressures
     g = sim.grid
-    pc = sim.flow.p.numpy()[1:-1, 1:-1, 1:-1].mean(axis=(0, 1))
+    pc = sim.stage("flow").p.numpy()[1:-1, 1:-1, 1:-1].mean(axis=(0, 1))
     z = g.centres(2)
     k0, k1 = int(np.searchsorted(z, 0.5 * p.length)), int(np.searchsorted(z, p.sample_z * p.length)) - 1
     dpdz = -(pc[k1] - pc[k0]) / (z[k1] - z[k0])

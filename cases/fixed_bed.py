@@ -117,7 +117,7 @@ def build(p) -> Scene:
 
 def bed_gradient(sim, p) -> tuple[float, np.ndarray]:
     """(-dp/dz [Pa/m] fitted over the bed interior, the cells used)."""
-    pc = sim.flow.p.numpy()[1:-1, 1:-1, 1:-1].mean(axis=(0, 1))
+    pc = sim.stage("flow").p.numpy()[1:-1, 1:-1, 1:-1].mean(axis=(0, 1))
     z = sim.grid.centres(2)
     top = p.bed_start + p.layers * p.spacing
     inside = (z >= p.bed_start + p.margin) & (z <= top - p.margin)
@@ -130,7 +130,7 @@ def metrics(sim, p) -> dict:
     gradient, inside = bed_gradient(sim, p)
     viscous, inertial = ergun(p)
     reference = viscous + inertial
-    eps = sim.flow.eps.numpy()[1:-1, 1:-1, 1:-1][:, :, inside]
+    eps = sim.stage("flow").eps.numpy()[1:-1, 1:-1, 1:-1][:, :, inside]
     return {
         "pressure_gradient": gradient,
         "ergun_pressure_gradient": reference,

@@ -99,7 +99,7 @@ def enskog_frequency(phi: float, d: float, temperature: float) -> float:
 
 
 def metrics(sim, p) -> dict:
-    stage = next(s for s in sim.stages if s.name == "particles")
+    stage = sim.stage("particles")
     history = stage.history
     last = history[-1]
     energy = last["kinetic_energy"] + last["rotational_energy"]

@@ -137,7 +137,7 @@ def build(p) -> Scene:
 
 def speed_history(sim, p) -> tuple[np.ndarray, np.ndarray]:
     """(times [s], |v| [m/s]) of the particle at every sync, from its kinetic energy, with (0, 0) first."""
-    stage = next(s for s in sim.stages if s.name == "particles")
+    stage = sim.stage("particles")
     m = p.density * volume(p)
     t = np.array([0.0] + [h["time"] for h in stage.history])
     v = np.array([0.0] + [math.sqrt(2.0 * h["kinetic_energy"] / m) for h in stage.history])

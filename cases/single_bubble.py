@@ -164,7 +164,7 @@ def build(p) -> Scene:
 
 
 def _stage(sim, name):
-    return next(s for s in sim.stages if s.name == name)
+    return sim.stage(name)
 
 
 def terminal_window(times: np.ndarray) -> tuple[float, float]:

@@ -144,7 +144,7 @@ def pressure_jump(pressure, smoothed, r, R) -> float:
 
 
 def _stage(sim, name):
-    return next(s for s in sim.stages if s.name == name)
+    return sim.stage(name)
 
 
 def metrics(sim, p) -> dict:
@@ -159,10 +159,10 @@ def metrics(sim, p) -> dict:
     vof = _stage(sim, "vof")
     F = vof.fraction().astype(np.float64)
     smoothed = _stage(sim, "surface_tension").fields()["smoothed_fraction"].astype(np.float64)
-    pressure = sim.flow.p.numpy()[1:-1, 1:-1, 1:-1].astype(np.float64)
+    pressure = sim.stage("flow").p.numpy()[1:-1, 1:-1, 1:-1].astype(np.float64)
     jump = pressure_jump(pressure, smoothed, r, R)
     exact = (1.0 if p.planar else 2.0) * p.sigma / R
-    umax = max(float(np.abs(sim.flow.u[c].numpy()).max()) for c in range(3))
+    umax = max(float(np.abs(sim.stage("flow").u[c].numpy()).max()) for c in range(3))
     drop_volume = float(np.sum(F if p.phase == "drop" else 1.0 - F)) * float(np.prod(g.spacing))
     shape = float(np.sum(np.abs(F - vof.initial_fraction.astype(np.float64)))) * float(np.prod(g.spacing))
     return {

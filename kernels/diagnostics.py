@@ -9,23 +9,26 @@ import functools
 
 import warp as wp
 
+from .linalg import RR, RR0
+
 # slots of the float64 accumulator array ``acc``
 ACC_CHANGE2, ACC_SPEED2, ACC_MAXDIV, ACC_MAXU0, ACC_MAXU1, ACC_MAXU2 = range(6)
 NUM_ACC = 6
 
-# columns of one diagnostics row, in order, for a scene with a flow stage
-DIAGNOSTIC_NAMES = (
-    "step", "time", "dt", "cfl", "pressure_iterations", "pressure_residual",
-    "viscous_iterations", "change_rate", "max_divergence_dt", "specific_kinetic_energy",
-)
+#: the loop's own columns of a diagnostics row (the stages' columns follow them)
+CORE_DIAGNOSTIC_NAMES = ("step", "time", "dt", "cfl")
+
+#: the flow stage's columns
+FLOW_DIAGNOSTIC_NAMES = ("pressure_iterations", "pressure_residual", "viscous_iterations", "change_rate",
+                         "max_divergence_dt", "specific_kinetic_energy")
+
+#: the columns of a stage that prescribes the velocity (no flow solve)
+VELOCITY_DIAGNOSTIC_NAMES = ("max_divergence_dt", "specific_kinetic_energy")
 
 
 def core_diagnostic_names(has_velocity: bool) -> tuple[str, ...]:
-    """Core columns of a scene without a flow stage (prescribed flow, or no fluid):
-    what :func:`record_basic_kernel` writes; the stages' own columns follow them."""
-    if has_velocity:
-        return ("step", "time", "dt", "cfl", "max_divergence_dt", "specific_kinetic_energy")
-    return ("step", "time", "dt")
+    """The core columns :func:`record_core_kernel` writes: the CFL number only with face velocities."""
+    return CORE_DIAGNOSTIC_NAMES if has_velocity else CORE_DIAGNOSTIC_NAMES[:3]
 
 
 @functools.cache
@@ -132,58 +135,15 @@ def timestep_kernel(real):
 
 
 @functools.cache
-def record_kernel(real):
+def record_core_kernel(has_velocity: bool):
+    """Advance time and step, then write the core columns of one row (:func:`core_diagnostic_names`)."""
     vec3d = wp.types.vector(3, wp.float64)
 
     @wp.kernel(enable_backward=False, module="unique")
-    def record_diagnostics(acc: wp.array(dtype=wp.float64), inv_dx: vec3d, dt_prev: wp.array(dtype=wp.float64),
-                           time: wp.array(dtype=wp.float64), step: wp.array(dtype=wp.int32),
-                           p_iter: wp.array(dtype=wp.int32), p_scalars: wp.array(dtype=wp.float64),
-                           v_iter0: wp.array(dtype=wp.int32), v_iter1: wp.array(dtype=wp.int32),
-                           v_iter2: wp.array(dtype=wp.int32), num_cells: wp.float64,
-                           row: wp.array(dtype=wp.int32), rows: wp.array2d(dtype=wp.float64)):
-        """Advance time and step, then write one row of DIAGNOSTIC_NAMES."""
-        dt = dt_prev[0]
-        t = time[0] + dt
-        time[0] = t
-        s = step[0] + 1
-        step[0] = s
-        r = row[0]
-        if r >= rows.shape[0]:
-            r = rows.shape[0] - 1
-        row[0] = r + 1
-        speed = wp.sqrt(acc[ACC_SPEED2])
-        change = wp.float64(0.0)
-        if speed > wp.float64(0.0) and dt > wp.float64(0.0):
-            change = wp.sqrt(acc[ACC_CHANGE2]) / (speed * dt)
-        rr0 = wp.float64(p_scalars[7])
-        res = wp.float64(0.0)
-        if rr0 > wp.float64(0.0):
-            res = wp.sqrt(wp.float64(p_scalars[6]) / rr0)
-        rows[r, 0] = wp.float64(s)
-        rows[r, 1] = t
-        rows[r, 2] = dt
-        rows[r, 3] = dt * (acc[ACC_MAXU0] * inv_dx[0] + acc[ACC_MAXU1] * inv_dx[1] + acc[ACC_MAXU2] * inv_dx[2])
-        rows[r, 4] = wp.float64(p_iter[0])
-        rows[r, 5] = res
-        rows[r, 6] = wp.float64(wp.max(v_iter0[0], wp.max(v_iter1[0], v_iter2[0])))
-        rows[r, 7] = change
-        rows[r, 8] = acc[ACC_MAXDIV] * dt
-        rows[r, 9] = wp.float64(0.5) * acc[ACC_SPEED2] / num_cells
-
-    return record_diagnostics
-
-
-@functools.cache
-def record_basic_kernel(real, has_velocity: bool):
-    """Advance time and step, then write the row of :func:`core_diagnostic_names` (no flow stage)."""
-    vec3d = wp.types.vector(3, wp.float64)
-
-    @wp.kernel(enable_backward=False, module="unique")
-    def record_basic_diagnostics(acc: wp.array(dtype=wp.float64), inv_dx: vec3d,
-                                 dt_prev: wp.array(dtype=wp.float64), time: wp.array(dtype=wp.float64),
-                                 step: wp.array(dtype=wp.int32), num_cells: wp.float64,
-                                 row: wp.array(dtype=wp.int32), rows: wp.array2d(dtype=wp.float64)):
+    def record_core_diagnostics(acc: wp.array(dtype=wp.float64), inv_dx: vec3d,
+                                dt_prev: wp.array(dtype=wp.float64), time: wp.array(dtype=wp.float64),
+                                step: wp.array(dtype=wp.int32), row: wp.array(dtype=wp.int32),
+                                rows: wp.array2d(dtype=wp.float64)):
         dt = dt_prev[0]
         t = time[0] + dt
         time[0] = t
@@ -198,10 +158,56 @@ def record_basic_kernel(real, has_velocity: bool):
         rows[r, 2] = dt
         if wp.static(has_velocity):
             rows[r, 3] = dt * (acc[ACC_MAXU0] * inv_dx[0] + acc[ACC_MAXU1] * inv_dx[1] + acc[ACC_MAXU2] * inv_dx[2])
-            rows[r, 4] = acc[ACC_MAXDIV] * dt
-            rows[r, 5] = wp.float64(0.5) * acc[ACC_SPEED2] / num_cells
 
-    return record_basic_diagnostics
+    return record_core_diagnostics
+
+
+@functools.cache
+def record_flow_kernel():
+    """The flow stage's columns (:data:`FLOW_DIAGNOSTIC_NAMES`) from its accumulator ``acc``
+    (ACC_CHANGE2, ACC_SPEED2, ACC_MAXDIV) and the PCG counters; the residual is
+    sqrt(rr / rr0) of the pressure PCG's scalars (slots :data:`RR`, :data:`RR0` of
+    :mod:`warpvofdp.kernels.linalg`)."""
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def record_flow_diagnostics(acc: wp.array(dtype=wp.float64), dt_prev: wp.array(dtype=wp.float64),
+                                p_iter: wp.array(dtype=wp.int32), p_scalars: wp.array(dtype=wp.float64),
+                                v_iter0: wp.array(dtype=wp.int32), v_iter1: wp.array(dtype=wp.int32),
+                                v_iter2: wp.array(dtype=wp.int32), num_cells: wp.float64,
+                                rows: wp.array2d(dtype=wp.float64), row: wp.array(dtype=wp.int32), column: int):
+        dt = dt_prev[0]
+        r = row[0] - 1
+        speed = wp.sqrt(acc[ACC_SPEED2])
+        change = wp.float64(0.0)
+        if speed > wp.float64(0.0) and dt > wp.float64(0.0):
+            change = wp.sqrt(acc[ACC_CHANGE2]) / (speed * dt)
+        rr0 = wp.float64(p_scalars[RR0])
+        res = wp.float64(0.0)
+        if rr0 > wp.float64(0.0):
+            res = wp.sqrt(wp.float64(p_scalars[RR]) / rr0)
+        rows[r, column + 0] = wp.float64(p_iter[0])
+        rows[r, column + 1] = res
+        rows[r, column + 2] = wp.float64(wp.max(v_iter0[0], wp.max(v_iter1[0], v_iter2[0])))
+        rows[r, column + 3] = change
+        rows[r, column + 4] = acc[ACC_MAXDIV] * dt
+        rows[r, column + 5] = wp.float64(0.5) * acc[ACC_SPEED2] / num_cells
+
+    return record_flow_diagnostics
+
+
+@functools.cache
+def record_velocity_kernel():
+    """The columns of a prescribed velocity (:data:`VELOCITY_DIAGNOSTIC_NAMES`) from ``acc``."""
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def record_velocity_diagnostics(acc: wp.array(dtype=wp.float64), dt_prev: wp.array(dtype=wp.float64),
+                                    num_cells: wp.float64, rows: wp.array2d(dtype=wp.float64),
+                                    row: wp.array(dtype=wp.int32), column: int):
+        r = row[0] - 1
+        rows[r, column + 0] = acc[ACC_MAXDIV] * dt_prev[0]
+        rows[r, column + 1] = wp.float64(0.5) * acc[ACC_SPEED2] / num_cells
+
+    return record_velocity_diagnostics
 
 
 @functools.cache

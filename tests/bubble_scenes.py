@@ -41,7 +41,7 @@ def energies(sim: Simulation) -> tuple[float, float]:
     """(kinetic, potential) energy [J] of the flow: sum over the real faces of each component of
     rho_f u^2 / 2 dV (rho_f the mean of the two cells, as the momentum equation's), and
     sum over the cells of rho g z dV (host copies)."""
-    grid, flow = sim.grid, sim.flow
+    grid, flow = sim.grid, sim.stage("flow")
     dV = float(np.prod(grid.spacing))
     rho = flow.rho.numpy().astype(np.float64)
     kinetic = 0.0
@@ -90,7 +90,7 @@ def run(scene: Scene) -> Record:
     def on_sync(status, rows):
         rec.tables.append(status.tables["bubbles"])
         rec.rows.append(rows)
-        rec.umax.append(max(float(np.abs(u.numpy()).max()) for u in sim.flow.u))
+        rec.umax.append(max(float(np.abs(u.numpy()).max()) for u in sim.stage("flow").u))
         kinetic, potential = energies(sim)
         rec.kinetic.append(kinetic)
         rec.released.append(potential0 - potential)

@@ -23,7 +23,7 @@ class FrozenInterface:
     name = "frozen_interface"
 
     def __init__(self, sim, fraction: np.ndarray, liquid, gas, sigma: float, options: SurfaceTensionOptions):
-        flow, dev = sim.flow, sim.device
+        flow, dev = sim.stage("flow"), sim.device
         np_real = np.float32 if sim.real == wp.float32 else np.float64
         self.F = wp.array(fraction.astype(np_real), dtype=sim.real, device=dev)
         rho = fraction * liquid.density + (1.0 - fraction) * gas.density

@@ -19,7 +19,7 @@ def stage(shapes=(), n=20, velocity=(0.0, 0.0, 0.0), sigma=0.07, gravity=(0.0, 0
                   prescribed_flow=PrescribedFlow("uniform", velocity=velocity),
                   time=TimeControl(end_time=1.0), numerics=Numerics(precision="float64"))
     sim = Simulation(scene, "cpu")
-    return next(s for s in sim.stages if s.name == "vof")
+    return sim.stage("vof")
 
 
 def flood_fill_labels(gas):

@@ -44,12 +44,12 @@ def test_liquid_at_rest_through_a_fixed_bed_stays_at_rest(viscous):
         # the projection's splitting error leaves ~3e-8 m/s (the foundation's single-phase box
         # too): start from the hydrostatic pressure, the fixed point under test
         z = (np.arange(sim.grid.cell_shape[2]) - 0.5) * sim.grid.spacing[2]
-        sim.flow.p.assign(np.broadcast_to(-9810.0 * z, sim.grid.cell_shape).copy())
+        sim.stage("flow").p.assign(np.broadcast_to(-9810.0 * z, sim.grid.cell_shape).copy())
     sim.run()
-    e = sim.flow.eps.numpy()[1:-1, 1:-1, 1:-1]
+    e = sim.stage("flow").eps.numpy()[1:-1, 1:-1, 1:-1]
     assert e.min() < 0.95                                        # eps varies
-    assert max(np.abs(sim.flow.u[c].numpy()).max() for c in range(3)) < 1e-12
-    dpdz = np.diff(sim.flow.p.numpy()[1:-1, 1:-1, 1:-1], axis=2) / sim.grid.spacing[2]
+    assert max(np.abs(sim.stage("flow").u[c].numpy()).max() for c in range(3)) < 1e-12
+    dpdz = np.diff(sim.stage("flow").p.numpy()[1:-1, 1:-1, 1:-1], axis=2) / sim.grid.spacing[2]
     assert np.abs(dpdz / (-9810.0) - 1.0).max() < 1e-12
     # the liquid's continuity residual div(eps u) + d eps/dt is zero too
     assert np.all(np.abs(sim.status.last_row["max_divergence_dt"]) < 1e-12)
@@ -61,9 +61,9 @@ class ConstantFraction:
     name = "fraction"
 
     def __init__(self, sim, value):
-        sim.flow.eps.fill_(value)
-        sim.flow.eps_old.fill_(value)
-        sim.flow.properties_changed()
+        sim.stage("flow").eps.fill_(value)
+        sim.stage("flow").eps_old.fill_(value)
+        sim.stage("flow").properties_changed()
 
     def step(self):
         pass
@@ -110,7 +110,7 @@ def test_a_scene_without_particles_runs_the_foundation_kernels():
                   boundaries=Boundaries(z_lo=Inflow((0.0, 0.0, 0.1)), z_hi=Outflow(0.0)),
                   time=TimeControl(end_time=0.01, viscous="implicit"))
     sim = Simulation(scene, "cpu")
-    flow = sim.flow
+    flow = sim.stage("flow")
     assert flow.eps is None and flow.eps_old is None and flow.drag_coefficient is None and flow.face_force is None
     assert [s.name for s in sim.stages] == ["flow"]
     real = sim.real
@@ -139,10 +139,10 @@ def test_mapped_force_is_minus_the_particle_forces():
     sim = WithParticles(scene, data, use_graph=False)
     with wp.ScopedDevice("cpu"):
         sim.advance(4)                       # a developing liquid
-    F = sim.coupling.fluid_force.numpy()
+    F = sim.stage("coupling").fluid_force.numpy()
     Vc = float(np.prod(sim.grid.spacing))
     for c in range(3):
-        total = sim.flow.face_force[c].numpy().sum() * Vc
+        total = sim.stage("flow").face_force[c].numpy().sum() * Vc
         assert total == pytest.approx(-F[:, c].sum(), abs=1e-12 * np.abs(F[:, c]).sum())
     assert np.abs(F).max() > 0
 
@@ -171,13 +171,13 @@ def test_coarse_fixed_bed_against_ergun():
     sim.run()
     eps = 1 - math.pi / 6 * (d / a) ** 3
     ergun = 150 * (1 - eps) ** 2 / eps ** 3 * mu * U / d ** 2 + 1.75 * (1 - eps) / eps ** 3 * rho * U ** 2 / d
-    p = sim.flow.p.numpy()[1:-1, 1:-1, 1:-1].mean(axis=(0, 1))
+    p = sim.stage("flow").p.numpy()[1:-1, 1:-1, 1:-1].mean(axis=(0, 1))
     z = sim.grid.centres(2)
     inside = (z > z0 + 0.02) & (z < z0 + 0.08)                   # away from the bed's ends
     slope = -np.polyfit(z[inside], p[inside], 1)[0]
     assert abs(slope / ergun - 1) < 1e-4, slope / ergun - 1
     # float32 atomic sums of the ~60 weighted shares per cell: 60 * 2^-24 = 4e-6
-    np.testing.assert_allclose(sim.flow.eps.numpy()[1:-1, 1:-1, 4:8], eps, rtol=1e-5)
+    np.testing.assert_allclose(sim.stage("flow").eps.numpy()[1:-1, 1:-1, 4:8], eps, rtol=1e-5)
 
 
 def settling(ratio, two_way, cells=12, end_time=0.3, d=1e-3, rho_p=2500.0, mu=1e-3, precision="float32",
@@ -273,8 +273,8 @@ def test_captured_step_equals_eager_launches():
         sim = WithParticles(scene, data, use_graph=graph)
         sim.run()
         assert (sim._graph is not None) == graph
-        runs.append([sim.particles.x.numpy(), sim.particles.v.numpy(), sim.flow.eps.numpy(),
-                     *[u.numpy() for u in sim.flow.u], sim.flow.p.numpy()])
+        runs.append([sim.particles.x.numpy(), sim.particles.v.numpy(), sim.stage("flow").eps.numpy(),
+                     *[u.numpy() for u in sim.stage("flow").u], sim.stage("flow").p.numpy()])
     for a, b in zip(*runs):
         np.testing.assert_array_equal(a, b)
 

@@ -28,9 +28,9 @@ def test_liquid_at_rest_stays_at_rest(preconditioner, walls):
     sim = Simulation(scene, "cpu")
     status = sim.run()
     assert status.time == pytest.approx(0.05, abs=1e-12)
-    speed = max(np.abs(sim.flow.u[c].numpy()).max() for c in range(3))
+    speed = max(np.abs(sim.stage("flow").u[c].numpy()).max() for c in range(3))
     assert speed < 1e-12  # m/s; eps * g * dt * steps ~ 1e-16 * 10 * 1e-3 * 55 = 5e-17, margin 1e4
-    p = sim.flow.p.numpy()[1:-1, 1:-1, 1:-1]
+    p = sim.stage("flow").p.numpy()[1:-1, 1:-1, 1:-1]
     dpdz = np.diff(p, axis=2) / sim.grid.spacing[2]
     assert np.abs(dpdz / (-rho * g) - 1.0).max() < 1e-9
     assert np.abs(np.diff(p, axis=0)).max() < 1e-9 * rho * g * 0.05  # no horizontal gradient

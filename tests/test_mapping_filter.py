@@ -139,8 +139,8 @@ def test_width_zero_is_the_trilinear_mapping_bit_for_bit():
     ref = WithParticles(scene, data, use_graph=False)
     for width in (0.0, 0.5 * min(ref.grid.spacing)):
         sim = WithParticles(scene, data, options=Coupling(mapping_filter_width=width), use_graph=False)
-        assert sim.coupling.mapping_filter is None and not hasattr(sim.coupling, "_force")
-        np.testing.assert_array_equal(sim.flow.eps.numpy(), ref.flow.eps.numpy())
+        assert sim.stage("coupling").mapping_filter is None and not hasattr(sim.stage("coupling"), "_force")
+        np.testing.assert_array_equal(sim.stage("flow").eps.numpy(), ref.flow.eps.numpy())
     filtered = WithParticles(scene, data, options=Coupling(mapping_filter_width=3 * max(ref.grid.spacing)),
                              use_graph=False)
     assert filtered.coupling.mapping_filter is not None
@@ -162,19 +162,19 @@ def test_filtered_volume_and_force_equal_the_particles():
     data = random_particles(40, L, 7, moving=0.7)
     options = Coupling(mapping_filter_width=12e-3)
     sim = WithParticles(scene, data, options=options, use_graph=False)
-    assert sim.coupling.mapping_filter.sweeps >= 2
+    assert sim.stage("coupling").mapping_filter.sweeps >= 2
     with wp.ScopedDevice(DEVICE):
         sim.advance(4)
     Vc = float(np.prod(sim.grid.spacing))
     x = sim.particles.x.numpy()
     assert np.all((x > 0) & (x < np.asarray(L)))
     d = 2 * sim.particles.radius.numpy()
-    eps = interior(sim.flow.eps)
-    assert sim.coupling.statistics()["eps_floor_cells"] == 0 and eps.max() <= 1.0
+    eps = interior(sim.stage("flow").eps)
+    assert sim.stage("coupling").statistics()["eps_floor_cells"] == 0 and eps.max() <= 1.0
     assert ((1 - eps).sum() * Vc) == pytest.approx((np.pi / 6 * d ** 3).sum(), rel=1e-12)
-    F = sim.coupling.fluid_force.numpy()
+    F = sim.stage("coupling").fluid_force.numpy()
     for c in range(3):
-        total = sim.flow.face_force[c].numpy().sum() * Vc
+        total = sim.stage("flow").face_force[c].numpy().sum() * Vc
         assert total == pytest.approx(-F[:, c].sum(), abs=1e-12 * np.abs(F[:, c]).sum())
     assert np.abs(F).max() > 0
     unfiltered = WithParticles(scene, data, use_graph=False)
@@ -191,7 +191,7 @@ def test_captured_step_with_the_filter_equals_eager_launches():
         sim = WithParticles(scene, data, options=Coupling(mapping_filter_width=12e-3), use_graph=graph)
         sim.run()
         assert (sim._graph is not None) == graph
-        runs.append([sim.particles.x.numpy(), sim.flow.eps.numpy(), *[u.numpy() for u in sim.flow.u],
-                     sim.flow.p.numpy()])
+        runs.append([sim.particles.x.numpy(), sim.stage("flow").eps.numpy(), *[u.numpy() for u in sim.stage("flow").u],
+                     sim.stage("flow").p.numpy()])
     for a, b in zip(*runs):
         np.testing.assert_array_equal(a, b)

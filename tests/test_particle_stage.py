@@ -29,7 +29,7 @@ def test_dry_scene_builds_only_the_particle_stage_and_graph_replay_is_bit_identi
     states = []
     for use_graph in (True, False):
         sim = Simulation(dry_scene(), "cpu", use_graph=use_graph)
-        assert [s.name for s in sim.stages] == ["particles"] and sim.flow is None
+        assert [s.name for s in sim.stages] == ["particles"] and not sim.has_stage("flow")
         status = sim.run()
         assert status.step == 20
         stage = sim.stages[0]

@@ -88,4 +88,4 @@ def test_validation(flow, kw, field):
 
 def test_no_flow_stage_is_built():
     sim = Simulation(scene(PrescribedFlow("uniform", velocity=(1.0, 0, 0))), "cpu")
-    assert sim.flow is None and [s.name for s in sim.stages] == ["prescribed_flow"]
+    assert not sim.has_stage("flow") and [s.name for s in sim.stages] == ["prescribed_flow"]

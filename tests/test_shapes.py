@@ -45,7 +45,7 @@ def test_sphere_volume_survives_float32_storage():
     scene = Scene(name="s", domain=Domain((1.0, 1.0, 1.0), (n, n, n)), liquid=WATER, gas=AIR,
                   interface=(Sphere((0.513, 0.4871, 0.5029), R),),
                   prescribed_flow=PrescribedFlow("uniform"), time=TimeControl(end_time=1.0, dt=0.1))
-    vof = next(s for s in Simulation(scene, "cpu").stages if s.name == "vof")
+    vof = Simulation(scene, "cpu").stage("vof")
     exact = 4 / 3 * math.pi * R ** 3
     F = vof.initial_fraction
     cut = np.count_nonzero((F > 0) & (F < 1))

@@ -37,7 +37,7 @@ class BodyForceStage:
 
     def __init__(self, sim, f_z, limit):
         self.sim, self.f_z, self.limit = sim, f_z, limit
-        self.force = sim.flow.request_face_force()
+        self.force = sim.stage("flow").request_face_force()
 
     def step(self):
         wp.launch(_add_uniform, dim=self.force[2].shape, inputs=[self.force[2], self.f_z], device=self.sim.device)
@@ -75,8 +75,8 @@ def test_uniform_face_force_is_balanced_by_the_pressure():
     f_z = 1000.0  # N/m^3: the weight of water under g = 1 m/s^2
     sim = WithStage(closed_box(), f_z, limit=math.inf)
     sim.run()
-    assert max(np.abs(sim.flow.u[c].numpy()).max() for c in range(3)) < 1e-12
-    dpdz = np.diff(sim.flow.p.numpy()[1:-1, 1:-1, 1:-1], axis=2) / sim.grid.spacing[2]
+    assert max(np.abs(sim.stage("flow").u[c].numpy()).max() for c in range(3)) < 1e-12
+    dpdz = np.diff(sim.stage("flow").p.numpy()[1:-1, 1:-1, 1:-1], axis=2) / sim.grid.spacing[2]
     assert np.abs(dpdz / f_z - 1.0).max() < 1e-9
 
 

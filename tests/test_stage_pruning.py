@@ -85,4 +85,4 @@ def test_zero_surface_tension_launches_no_surface_kernel(counted):
     assert [s.name for s in sim.stages] == ["vof", "flow"]
     assert VOF_KERNELS in launches and VOF_HOST in allocations
     assert SURFACE_KERNELS not in launches and SURFACE_HOST not in allocations
-    assert sim.flow.face_force is None  # nothing asked for a face force: the predictor compiles it out
+    assert sim.stage("flow").face_force is None  # nothing asked for a face force: the predictor compiles it out

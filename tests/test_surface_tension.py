@@ -283,7 +283,7 @@ def laplace_run(R, option, drop=True, planar=True, precision="float64"):
     sim = FrozenInterfaceSimulation(scene, F, liquid, gas, sigma, SurfaceTensionOptions(surface_force=option),
                                     use_graph=False)
     sim.advance(1)
-    p = sim.flow.p.numpy()[1:-1, 1:-1, 1:-1]
+    p = sim.stage("flow").p.numpy()[1:-1, 1:-1, 1:-1]
     x = [(np.arange(c) + 0.5) * dx - centre[a] for a, c in enumerate(cells)]
     r = np.sqrt(x[0][:, None, None] ** 2 + x[1][None, :, None] ** 2 + (0.0 if planar else x[2][None, None, :] ** 2))
     band = 2 * 2.0 * dx  # two smoothing widths
@@ -291,7 +291,7 @@ def laplace_run(R, option, drop=True, planar=True, precision="float64"):
     jump = p[inside].mean() - p[outside].mean()
     exact = (1.0 if planar else 2.0) * sigma / (R * dx)
     st = sim.frozen.surface
-    faces = types.SimpleNamespace(face_force=sim.flow.face_force)
+    faces = types.SimpleNamespace(face_force=sim.stage("flow").face_force)
     keff = effective_curvature(st, faces, F, option) * (1 if drop else -1) * R * dx / (1.0 if planar else 2.0)
     return jump / exact, keff, sim
 
@@ -446,4 +446,4 @@ def test_solver_builds_the_stage_only_with_surface_tension(monkeypatch):
     dt = rows[:, sim.diagnostic_names.index("dt")]
     limit = sim.scene.capillary_dt_limit()
     assert np.all(dt <= limit * (1 + 1e-12)) and dt.max() == pytest.approx(limit, rel=1e-12)
-    assert any(np.abs(f.numpy()).max() > 0 for f in sim.flow.face_force)
+    assert any(np.abs(f.numpy()).max() > 0 for f in sim.stage("flow").face_force)

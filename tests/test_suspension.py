@@ -47,9 +47,9 @@ def test_drift_stage_counts_on_the_device():
     cols = list(sim.diagnostic_names)
     assert np.all(rows[:, cols.index("drift_particles")] == 3)
     assert rows[:, cols.index("drift_volume")] == pytest.approx(drift_volume(x, zone), rel=1e-14)
-    drift = next(s for s in sim.stages if s.name == "drift")
+    drift = sim.stage("drift")
     assert drift.history[0]["drift_particles"] == 3      # t = 0, from the scene's positions
-    particles = next(s for s in sim.stages if s.name == "particles")
+    particles = sim.stage("particles")
     colours = particles.point_colours(particles.host_state())
     marked = np.all(colours == np.array([240, 80, 30], np.uint8), axis=1)
     assert np.array_equal(marked, x[:, 2] > 0.04)

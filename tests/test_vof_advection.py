@@ -22,7 +22,7 @@ def run(scene):
     batches = []
     sim.run(on_sync=lambda status, rows: batches.append(rows))
     rows = np.concatenate(batches)
-    vof = next(s for s in sim.stages if s.name == "vof")
+    vof = sim.stage("vof")
     return sim, vof, {name: rows[:, i] for i, name in enumerate(sim.diagnostic_names)}
 
 

@@ -24,10 +24,10 @@ def bubble_scene(**kw):
 def test_density_and_viscosity_follow_eqs_4_and_5(average):
     sim = Simulation(bubble_scene(vof=VOFOptions(viscosity_average=average), numerics=Numerics(precision="float64")),
                      "cpu")
-    vof = next(s for s in sim.stages if s.name == "vof")
+    vof = sim.stage("vof")
     F = vof.fraction()
-    rho = sim.flow.rho.numpy()[1:-1, 1:-1, 1:-1]
-    mu = sim.flow.mu.numpy()[1:-1, 1:-1, 1:-1]
+    rho = sim.stage("flow").rho.numpy()[1:-1, 1:-1, 1:-1]
+    mu = sim.stage("flow").mu.numpy()[1:-1, 1:-1, 1:-1]
     assert np.count_nonzero((F > 0) & (F < 1)) > 50  # the check covers cut cells
     np.testing.assert_allclose(rho, F * 1000.0 + (1 - F) * 10.0, rtol=1e-14)
     if average == "harmonic":   # eq 5: rho / mu = F rho_l / mu_l + (1 - F) rho_g / mu_g
@@ -35,7 +35,7 @@ def test_density_and_viscosity_follow_eqs_4_and_5(average):
     else:
         np.testing.assert_allclose(mu, F * 0.1 + (1 - F) * 1e-3, rtol=1e-14)
     # the ghosts are the flow stage's (zero gradient)
-    assert np.all(sim.flow.rho.numpy()[0, 1:-1, 1:-1] == sim.flow.rho.numpy()[1, 1:-1, 1:-1])
+    assert np.all(sim.stage("flow").rho.numpy()[0, 1:-1, 1:-1] == sim.stage("flow").rho.numpy()[1, 1:-1, 1:-1])
 
 
 def test_a_bubble_rises_and_keeps_its_volume():

@@ -50,8 +50,8 @@ def _divergence(eps, u, dx):
 @pytest.mark.parametrize("seed", [0, 1])
 def test_sweeps_conserve_liquid_and_gas_of_the_fluid(seed):
     sim = Simulation(_scene(), "cpu", use_graph=False)
-    vof = next(s for s in sim.stages if s.name == "vof")
-    flow, dt, dx = sim.flow, 1e-3, L / N
+    vof = sim.stage("vof")
+    flow, dt, dx = sim.stage("flow"), 1e-3, L / N
     rng = np.random.default_rng(seed)
     # eps^k in [0.7, 1] (ghosts mirror the first interior cell, as the coupling fills them)
     eps = np.ones((N + 2,) * 3)

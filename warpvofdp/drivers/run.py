@@ -68,17 +68,11 @@ def build_scene(case: types.ModuleType, overrides: dict[str, str], end_time: flo
     return scene, p
 
 
-def _json_default(o):
-    if isinstance(o, float) and not math.isfinite(o):
-        return str(o)
-    return str(o)
-
-
 def run_case(case_path: str, overrides: dict[str, str] | None = None, out_dir: pathlib.Path | str | None = None,
              device: str = "auto", end_time: float | None = None, rrd: bool = True,
              progress=None, rerun_url: str | None = None) -> dict:
     """Run a case and return its summary (also written to ``out_dir/summary.json``)."""
-    from warpvofdp.output.hdf5 import RunWriter, write_summary
+    from warpvofdp.output.hdf5 import RunWriter, strict_json_value, write_summary
 
     case = load_case(case_path)
     scene, p = build_scene(case, dict(overrides or {}), end_time)
@@ -91,16 +85,16 @@ def run_case(case_path: str, overrides: dict[str, str] | None = None, out_dir: p
                 *scene.domain.cells)
 
     sim = Simulation(scene, device)
-    attrs = {"scene": json.dumps(scene.to_dict(), default=_json_default), "device": device,
+    attrs = {"scene": json.dumps(strict_json_value(scene.to_dict()), default=str), "device": device,
              "precision": scene.numerics.precision, "warpvofdp_version": __version__,
-             "parameters": json.dumps(vars(p), default=_json_default)}
+             "parameters": json.dumps(strict_json_value(vars(p)), default=str)}
     writer = RunWriter(out_dir, scene.name, sim.grid, attrs, list(sim.diagnostic_names))
     rerun = None
     if rrd or rerun_url:
         from warpvofdp.output.rerun_log import RerunLogger
         rerun = RerunLogger(out_dir / f"{scene.name}.rrd" if rrd else None,
                             application_id=f"warpvofdp_{scene.name}", connect_url=rerun_url)
-        rerun.send_layout(*_rerun_layout(sim), with_slice=hasattr(case, "slice_field") or sim.flow is not None)
+        rerun.send_layout(*_rerun_layout(sim), with_slice=hasattr(case, "slice_field") or sim.has_stage("flow"))
 
     def on_sync(status, rows):
         writer.append_diagnostics(rows)
@@ -110,8 +104,7 @@ def run_case(case_path: str, overrides: dict[str, str] | None = None, out_dir: p
             rerun.log_scalars(status.time, status.step, {k: float(v) for k, v in status.last_row.items()
                                                          if k not in ("step", "time")})
             for stage in sim.stages:
-                if hasattr(stage, "on_sync_rerun"):
-                    stage.on_sync_rerun(status.time, status.step, rerun)
+                stage.on_sync_rerun(status.time, status.step, rerun)
             rerun.flush()
         if progress is not None:
             progress(status)
@@ -120,8 +113,7 @@ def run_case(case_path: str, overrides: dict[str, str] | None = None, out_dir: p
         fields = sim.fields()
         writer.write_fields(status.time, status.step, fields)
         for stage in sim.stages:
-            if hasattr(stage, "on_output"):
-                stage.on_output(status.time, status.step, writer, rerun)
+            stage.on_output(status.time, status.step, writer, rerun)
         if rerun is not None:
             sliced = _slice(case, sim, fields)
             if sliced is not None:
@@ -163,7 +155,7 @@ def _summary(scene, device, p, sim, writer, metrics, completed: bool, stopped_by
                              if status.step > 1 and status.wall_time_s > status.startup_s else None),
         "mean_pressure_iterations": _mean_column(writer, "pressure_iterations"),
         "viscous": scene.time.viscous, "parameters": vars(p), "metrics": metrics,
-        "stages": {s.name: (s.summary() if hasattr(s, "summary") else {}) for s in sim.stages},
+        "stages": {s.name: s.summary() for s in sim.stages},
         "warp_version": wp.config.version, "warpvofdp_version": __version__,
     }
 
@@ -190,17 +182,15 @@ def _mean_column(writer, name: str) -> float | None:
 
 
 def _rerun_layout(sim) -> tuple[list[str], list[tuple[str, str]], list[str]]:
-    """What the viewer shows first: the point clouds this scene logs, its key time series, and
-    every diagnostic column (see :meth:`RerunLogger.send_layout`)."""
-    stages = {stage.name for stage in sim.stages}
+    """What the viewer shows first: the point clouds the stages log, their key time series
+    (the change rate and dt where no stage names one), and every diagnostic column (see
+    :meth:`RerunLogger.send_layout`)."""
     names = [n for n in sim.diagnostic_names if n not in ("step", "time")]
-    points = [entity for entity, stage in (("interface", "vof"), ("particles", "particles")) if stage in stages]
-    key = []
-    if "vof" in stages:
-        key += [("/diagnostics/bubbles/z", "bubble heights [m]"),
-                ("/diagnostics/bubbles/rise_velocity", "bubble rise velocities [m/s]")]
-    if "drift" in stages:
-        key.append(("/diagnostics/drift_volume", "drift volume X_d [-]"))
+    points, key = [], []
+    for stage in sim.stages:
+        layout = stage.rerun_layout()
+        points += layout.points
+        key += layout.series
     if not key:
         key += [(f"/diagnostics/{n}", n) for n in ("change_rate", "dt") if n in names]
     return points, key, names

@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import datetime
 import json
+import math
 import logging
 import os
 import pathlib
@@ -381,12 +382,65 @@ class RunWriter:
         self.close()
 
 
+#: suffix of the sibling key that says why a value of summary.json is null
+NONFINITE_SUFFIX = "_nonfinite"
+
+
+def strict_json_value(value: Any) -> Any:
+    """``value`` with every non-finite float replaced by None, for strict JSON (which has no
+    NaN or Infinity).  In a dict, ``key: nan`` becomes ``key: null`` and a sibling
+    ``key_nonfinite: "nan"`` (or ``"inf"``, ``"-inf"``) says why; in a list the entry is null."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        out = {}
+        for k, v in value.items():
+            if isinstance(v, np.generic):
+                v = v.item()
+            if isinstance(v, float) and not math.isfinite(v):
+                out[k] = None
+                out[f"{k}{NONFINITE_SUFFIX}"] = "nan" if v != v else ("inf" if v > 0 else "-inf")
+            else:
+                out[k] = strict_json_value(v)
+        return out
+    if isinstance(value, (list, tuple)):
+        return [strict_json_value(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return strict_json_value(value.tolist())
+    return value
+
+
+def restore_nonfinite(value: Any) -> Any:
+    """The inverse of :func:`strict_json_value` for dicts: ``key: null`` with a sibling
+    ``key_nonfinite`` becomes the float again (the sibling is dropped)."""
+    if isinstance(value, dict):
+        out = {}
+        for k, v in value.items():
+            if k.endswith(NONFINITE_SUFFIX) and k[: -len(NONFINITE_SUFFIX)] in value:
+                continue
+            reason = value.get(f"{k}{NONFINITE_SUFFIX}")
+            out[k] = float(reason) if v is None and reason in ("nan", "inf", "-inf") else restore_nonfinite(v)
+        return out
+    if isinstance(value, list):
+        return [restore_nonfinite(v) for v in value]
+    return value
+
+
+def read_summary(path: pathlib.Path) -> dict:
+    """A run's ``summary.json`` with its non-finite values restored as floats (NaN, inf)."""
+    return restore_nonfinite(json.loads(pathlib.Path(path).read_text()))
+
+
 def write_summary(out_dir: pathlib.Path, summary: dict) -> pathlib.Path:
-    """Write ``summary`` as ``<out_dir>/summary.json`` (indented; numpy scalars and
-    arrays, and paths, converted) atomically, and return the file's path."""
+    """Write ``summary`` as ``<out_dir>/summary.json`` (indented; numpy scalars and arrays,
+    and paths, converted; strict JSON: see :func:`strict_json_value`) atomically, and return
+    the file's path."""
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / "summary.json"
-    atomic_write_text(path, json.dumps(summary, indent=2, default=_json_default) + "\n")
+    text = json.dumps(strict_json_value(summary), indent=2, default=_json_default, allow_nan=False)
+    atomic_write_text(path, text + "\n")
     logger.info("wrote %s", path)
     return path

@@ -34,8 +34,10 @@ class ProgressLine:
         eta = wall * (1 - frac) / frac if frac > 0 else float("inf")
         width = 24
         bar = "#" * int(frac * width) + "-" * (width - int(frac * width))
+        p_iter = status.last_row.get("pressure_iterations")
+        solver = f"p-iter {int(p_iter)}  " if p_iter is not None else ""
         line = (f"[{bar}] t={status.time:.4g}/{self.end_time:.4g} s  step {status.step}  dt={status.dt:.3g} s  "
-                f"p-iter {status.pressure_iterations}  wall {_hms(wall)}  eta {_hms(eta)}")
+                f"{solver}wall {_hms(wall)}  eta {_hms(eta)}")
         if self.tty:
             self.stream.write("\r" + line + "\033[K")
         else:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from warpvofdp.output.hdf5 import atomic_write_text
+from warpvofdp.output.hdf5 import atomic_write_text, read_summary
 from warpvofdp.paper.runs import (COALESCENCE_KEYS, PAPER_RE_LEADING, PAPER_RE_SINGLE, PAPER_XD_F, SINGLE_KEYS, XD_TIME, PaperRun,
                     read_csv, write_csv)
 from warpvofdp.paper.suspension import value_at
@@ -59,7 +59,7 @@ def load_results(out: pathlib.Path, runs: list[PaperRun]) -> dict[str, RunResult
     for run in runs:
         folder = out / "runs" / run.key
         try:
-            summary = json.loads((folder / "summary.json").read_text())
+            summary = read_summary(folder / "summary.json")
             if not summary.get("completed"):
                 continue
             found[run.key] = RunResult(run, summary, read_csv(folder / "drift.csv"), read_csv(folder / "bubble.csv"))

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from warpvofdp.output.hdf5 import atomic_write_text
+from warpvofdp.output.hdf5 import atomic_write_text, read_summary
 from warpvofdp.paper.suspension import PAPER_COUNTS, PAPER_DIAMETER
 
 logger = logging.getLogger(__name__)
@@ -111,7 +111,7 @@ def _reusable(folder: pathlib.Path, case_path: pathlib.Path, run: PaperRun, end_
     if not path.is_file() or not (folder / "drift.csv").is_file():
         return None
     try:
-        summary = json.loads(path.read_text())
+        summary = read_summary(path)
     except (OSError, json.JSONDecodeError):
         return None
     if not summary.get("completed"):

@@ -46,3 +46,8 @@ class Coupling:
         if isinstance(w, bool) or not (isinstance(w, (int, float)) and math.isfinite(w) and w >= 0.0):
             raise SceneError(f"{prefix}.mapping_filter_width",
                              f"must be a finite length >= 0 [m], 0 for no filter (got {w!r})")
+
+
+def two_way_coupled(scene) -> bool:
+    """True when the particles feed back on a solved flow (eps_f and F_f->s in eqs 1-2)."""
+    return scene.particles is not None and scene.has_flow_solve and scene.particles.coupling.two_way

@@ -42,6 +42,10 @@ class DriftZone:
         if self.axis not in (0, 1, 2):
             raise SceneError(f"{prefix}.axis", f"must be 0, 1 or 2 (got {self.axis!r})")
 
+    def contains(self, positions):
+        """Mask of the drift zone's particles among ``positions`` (n, 3) [m] (host arrays)."""
+        return positions[:, self.axis] > self.top
+
     def scale(self, count: int) -> float:
         """X_d per drift particle, V_s / (N_p V_b) [-] (0 without particles)."""
         return self.suspension_volume / (count * self.bubble_volume) if count > 0 else 0.0

@@ -3,7 +3,7 @@
 :class:`CouplingStage` runs between the particle stage and the flow stage.
 Within one step, in the paper's order::
 
-    particle stage   velocity_update() = CouplingStage.forces_and_velocities:
+    particle stage   its FluidForces.update():
                      u^n, p^n, eps^n at the particles, eq 6, v^{n+1}; then its move to x^{n+1}
     coupling stage   step(): eps^{n+1} (eps_old <- eps) and -F_f->s into flow.face_force
     flow stage       eqs 1-2 with them
@@ -38,46 +38,39 @@ from warpvofdp.kernels.particle_forces import (NUM_STATS, STAT_EPS_MIN, STAT_EPS
                                       coupling_record_kernel, mapping_kernels, particle_fluid_kernel,
                                       reset_statistics)
 from warpvofdp.stages.mapping_filter import MappingFilter
+from warpvofdp.stages.stage import Stage, StageContext
 
 logger = logging.getLogger(__name__)
 
 
-def two_way_coupled(scene) -> bool:
-    """True when the particles feed back on a solved flow (eps_f and F_f->s in eqs 1-2)."""
-    return scene.particles is not None and scene.has_flow_solve and scene.particles.coupling.two_way
+class FluidForces:
+    """Eq 6 at every particle and the implicit update of its velocity: the force update the
+    particle stage runs before its move (it builds this object when the particles sit in a
+    solved flow; the coupling stage maps what it computes).
 
+    ``particles`` gives the device arrays ``x``, ``v`` (vec3 float64, [m], [m/s]), ``radius``
+    [m], ``inv_mass`` [1/kg] (0: fixed) and ``count``; ``flow`` the fluid's u, p, rho, mu
+    (and eps with two-way coupling).  Arrays: ``fluid_force`` F_f->s per particle [N]
+    (vec3 float64), ``drag_response`` [kg/s] (the implicit drag's coefficient, mapped to the
+    faces' drag coefficients), ``stats`` the coupling statistics (float64, NUM_STATS slots:
+    the force pass writes the particle Reynolds number, the mapping the eps figures)."""
 
-class CouplingStage:
-    """Forces of the liquid on the particles and their reaction on the liquid.
-
-    ``particles`` is the particle stage: its device arrays ``x``, ``v`` (vec3
-    float64, [m], [m/s]), ``radius`` [m] and ``inv_mass`` [1/kg] (0: fixed),
-    ``count``, and its ``velocity_update`` hook (the force update it runs
-    before its move), which this stage takes over.  ``forces`` holds the
-    coefficients of eq 6 (``drag``: ``ergun_wen_yu`` or ``none``,
-    ``lift_coefficient``, ``virtual_mass_coefficient``, ``pressure_gradient``),
-    ``options`` the :class:`Coupling` (two-way or not, the eps floor).
-    """
-
-    name = "coupling"
-
-    def __init__(self, sim, particles, forces, options: Coupling):
-        flow = sim.flow
-        if flow is None:
-            raise ValueError("fluid coupling needs a flow stage")
-        self.sim, self.flow, self.particles, self.forces, self.options = sim, flow, particles, forces, options
-        self.device, self.real, grid = sim.device, sim.real, sim.grid
+    def __init__(self, context: StageContext, particles, flow, forces, options: Coupling):
+        """``forces``: the coefficients of eq 6 (``drag``: ``ergun_wen_yu`` or ``none``,
+        ``lift_coefficient``, ``virtual_mass_coefficient``, ``pressure_gradient``: a
+        :class:`~warpvofdp.scene.particles.ForceModel`); ``options`` the :class:`Coupling`."""
+        scene = context.scene
+        self.context, self.particles, self.flow, self.forces = context, particles, flow, forces
+        self.options = options
+        self.device, self.real, grid = context.device, context.real, context.grid
         vec3d = wp.types.vector(3, wp.float64)
         self.count = int(particles.count)
         self.two_way = bool(options.two_way)
-        self.lift = forces.lift_coefficient > 0.0
         self.virtual_mass = forces.virtual_mass_coefficient > 0.0
         self.origin = vec3d(*grid.origin)
         self.inv_dx = vec3d(*[1.0 / d for d in grid.spacing])
         self.n = wp.vec3i(*grid.cells)
-        self.gravity = vec3d(*sim.scene.gravity)
-        self.inv_cell_volume = 1.0 / float(np.prod(grid.spacing))
-        self.num_cells = float(grid.num_cells)
+        self.gravity = vec3d(*scene.gravity)
         with wp.ScopedDevice(self.device):
             self.fluid_force = wp.zeros(self.count, dtype=vec3d)
             self.drag_response = wp.zeros(self.count, dtype=wp.float64)
@@ -86,14 +79,77 @@ class CouplingStage:
             self.dt_last = wp.zeros(1, dtype=self.real)
             self.u_prev = [wp.clone(u) for u in flow.u] if self.virtual_mass else [self._dummy] * 3
         self._step_kernel = particle_fluid_kernel(self.real, self.two_way, forces.drag != "none",
-                                                  bool(forces.pressure_gradient), self.lift, self.virtual_mass)
+                                                  bool(forces.pressure_gradient), forces.lift_coefficient > 0.0,
+                                                  self.virtual_mass)
+        self.reset_stats(forces=True, fraction=True)
+
+    def reset_stats(self, forces: bool, fraction: bool) -> None:
+        wp.launch(reset_statistics, dim=1, inputs=[self.stats, int(forces), int(fraction)], device=self.device)
+
+    def update(self) -> None:
+        """Eq 6 at every particle with u^n, p^n, eps^n; v^{n+1} (implicit drag and added mass)."""
+        flow, pa, fm = self.flow, self.particles, self.forces
+        self.reset_stats(forces=True, fraction=False)
+        if self.count:
+            eps = flow.eps if self.two_way else self._dummy
+            wp.launch(self._step_kernel, dim=self.count,
+                      inputs=[pa.x, pa.v, pa.radius, pa.inv_mass,
+                              flow.u[0], flow.u[1], flow.u[2], flow.p, flow.rho, flow.mu, eps,
+                              self.u_prev[0], self.u_prev[1], self.u_prev[2],
+                              self.origin, self.inv_dx, self.n, self.gravity, self.context.dt, self.dt_last,
+                              float(fm.lift_coefficient), float(fm.virtual_mass_coefficient),
+                              self.fluid_force, self.drag_response, self.stats], device=self.device)
+        if self.virtual_mass:
+            for c in range(3):
+                wp.copy(self.u_prev[c], flow.u[c])
+            wp.copy(self.dt_last, self.context.dt)
+
+    def checkpoint_arrays(self) -> dict:
+        """With added mass the fluid velocity and dt of the previous step (its Du/Dt)."""
+        if not self.virtual_mass:
+            return {}
+        return {"previous_velocity_x": self.u_prev[0], "previous_velocity_y": self.u_prev[1],
+                "previous_velocity_z": self.u_prev[2], "previous_dt": self.dt_last}
+
+
+class CouplingStage(Stage):
+    """The reaction of the particles on the liquid: eps_f and -F_f->s mapped to the grid.
+
+    ``particles`` is the particle stage: its device positions ``x`` (vec3 float64 [m]),
+    ``radius`` [m], ``inv_mass`` [1/kg] (0: fixed), ``count`` and its ``fluid_forces``
+    (:class:`FluidForces`: the step's forces and drag responses, computed before its move).
+    ``flow`` is the flow stage (its eps, eps_old, face_force, drag_coefficient, boxes).
+    The :class:`Coupling` options are those the particles' fluid forces were built with.
+    Diagnostics per step: eps_min, eps_mean, eps_floor_cells (two-way) and
+    particle_reynolds_max.
+    """
+
+    name = "coupling"
+
+    def __init__(self, context: StageContext, particles, flow):
+        super().__init__(context)
+        if flow is None:
+            raise ValueError("fluid coupling needs a flow stage")
+        self.fluid_forces = particles.fluid_forces
+        options = self.fluid_forces.options
+        self.flow, self.particles, self.options = flow, particles, options
+        self.device, self.real, grid = context.device, context.real, context.grid
+        self.grid = grid
+        vec3d = wp.types.vector(3, wp.float64)
+        self.count = int(particles.count)
+        self.two_way = bool(options.two_way)
+        self.origin = vec3d(*grid.origin)
+        self.inv_dx = vec3d(*[1.0 / d for d in grid.spacing])
+        self.n = wp.vec3i(*grid.cells)
+        self.inv_cell_volume = 1.0 / float(np.prod(grid.spacing))
+        self.num_cells = float(grid.num_cells)
+        self.stats = self.fluid_forces.stats
         self._map_volume, self._finish_fraction, self._map_force = mapping_kernels(self.real)
         self._record = coupling_record_kernel(self.two_way)
         # per-step diagnostics columns
         self.diagnostic_names = (("eps_min", "eps_mean", "eps_floor_cells") if self.two_way else ()) + \
             ("particle_reynolds_max",)
         self.all_fixed = bool(np.all(particles.inv_mass.numpy() == 0.0)) if self.count else True
-        self._reset_stats(forces=True, fraction=True)
         self.mapping_filter = None
         if self.two_way:
             if flow.eps is None:
@@ -118,39 +174,13 @@ class CouplingStage:
             self._map_fraction()
             wp.copy(flow.eps_old, flow.eps)
             flow.properties_changed()
-        # the particle stage runs the force update before its move; a stage of fixed particles
-        # only runs nothing at all, so then the forces are this stage's (the positions are fixed)
-        particles.velocity_update = self.forces_and_velocities
-        self._own_forces = self.all_fixed
 
     # ---- the step ---------------------------------------------------------------------------
-    def _reset_stats(self, forces: bool, fraction: bool) -> None:
-        wp.launch(reset_statistics, dim=1, inputs=[self.stats, int(forces), int(fraction)], device=self.device)
-
-    def forces_and_velocities(self) -> None:
-        """Eq 6 at every particle with u^n, p^n, eps^n; v^{n+1} (implicit drag and added mass).
-        The particle stage's force update (it runs it before its move)."""
-        flow, pa, fm = self.flow, self.particles, self.forces
-        self._reset_stats(forces=True, fraction=False)
-        if self.count:
-            eps = flow.eps if self.two_way else self._dummy
-            wp.launch(self._step_kernel, dim=self.count,
-                      inputs=[pa.x, pa.v, pa.radius, pa.inv_mass,
-                              flow.u[0], flow.u[1], flow.u[2], flow.p, flow.rho, flow.mu, eps,
-                              self.u_prev[0], self.u_prev[1], self.u_prev[2],
-                              self.origin, self.inv_dx, self.n, self.gravity, self.sim.dt, self.dt_last,
-                              float(fm.lift_coefficient), float(fm.virtual_mass_coefficient),
-                              self.fluid_force, self.drag_response, self.stats], device=self.device)
-        if self.virtual_mass:
-            for c in range(3):
-                wp.copy(self.u_prev[c], flow.u[c])
-            wp.copy(self.dt_last, self.sim.dt)
-
     def _map_fraction(self) -> None:
         """flow.eps <- max(1 - sum_p w V_p / V_cell, floor) from the current positions (the solids
         fraction filtered before the floor with a mapping filter); ghosts filled."""
         flow, pa = self.flow, self.particles
-        self._reset_stats(forces=False, fraction=True)
+        self.fluid_forces.reset_stats(forces=False, fraction=True)
         flow.eps.zero_()
         if self.count:
             wp.launch(self._map_volume, dim=self.count,
@@ -158,17 +188,14 @@ class CouplingStage:
                       device=self.device)
         if self.mapping_filter is not None:
             self.mapping_filter.cells(flow.eps)  # eps holds the solids fraction until finish_fraction
-        wp.launch(self._finish_fraction, dim=self.sim.grid.cells,
+        wp.launch(self._finish_fraction, dim=self.grid.cells,
                   inputs=[flow.eps, self.real(self.options.eps_floor), self.stats], device=self.device)
         flow.bc.fill_scalar(flow.eps)
 
     def step(self) -> None:
-        """(All particles fixed: their forces first, the particle stage then runs nothing.)
-        After the particles' move: eps_old <- eps, eps <- eps(x^{n+1}) (unless all are fixed),
+        """After the particles' move: eps_old <- eps, eps <- eps(x^{n+1}) (unless all are fixed),
         flow.face_force += -F_f->s (the step's fluid forces, mapped at x^{n+1}) and the faces'
         drag coefficients (the liquid's implicit drag relaxation) with the same weights."""
-        if self._own_forces:
-            self.forces_and_velocities()
         if not self.two_way:
             return
         flow = self.flow
@@ -184,7 +211,8 @@ class CouplingStage:
                 fc.zero_()
         if self.count:
             wp.launch(self._map_force, dim=self.count,
-                      inputs=[self.particles.x, self.fluid_force, self.drag_response, self.origin, self.inv_dx,
+                      inputs=[self.particles.x, self.fluid_forces.fluid_force, self.fluid_forces.drag_response,
+                              self.origin, self.inv_dx,
                               *self._boxes, self.inv_cell_volume, f[0], f[1], f[2], a[0], a[1], a[2]],
                       device=self.device)
         if self.mapping_filter is not None:

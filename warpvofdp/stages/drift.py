@@ -9,10 +9,8 @@ grid-stride pass, a few float64 atomics) and writes two diagnostics columns:
 ``drift_volume``     X_d = N_d V_s / (N_p V_b) (eq 22).
 
 At each sync the last values join :attr:`DriftStage.history` (time, step, N_d, X_d: the
-per-sync series for the case's metrics; the per-step one is ``/diagnostics``), and at each
-field output it colours the particle cloud of the Rerun recording: the drift zone's
-particles orange-red, the others by speed (viridis), so the cloud and the bubble's
-interface points share one recording and one timeline.
+per-sync series for the case's metrics; the per-step one is ``/diagnostics``).  The
+particle stage colours the drift zone's particles apart in its Rerun cloud.
 """
 from __future__ import annotations
 
@@ -20,21 +18,19 @@ import numpy as np
 import warp as wp
 
 from warpvofdp.kernels.drift import drift_kernels
-from warpvofdp.stages.particles import speed_colours
-
-#: colour of the drift zone's particles in the Rerun cloud (RGB)
-DRIFT_COLOUR = (240, 80, 30)
+from warpvofdp.stages.stage import RerunLayout, Stage, StageContext
 
 
-class DriftStage:
+class DriftStage(Stage):
     """N_d and X_d of the particle stage ``particles`` (its device positions ``x``, vec3 float64)."""
 
     name = "drift"
     diagnostic_names = ("drift_particles", "drift_volume")
 
-    def __init__(self, sim, particles):
-        zone = sim.scene.particles.drift_zone
-        self.zone, self.particles, self.device = zone, particles, sim.device
+    def __init__(self, context: StageContext, particles):
+        super().__init__(context)
+        zone = context.scene.particles.drift_zone
+        self.zone, self.particles, self.device = zone, particles, context.device
         self.count = int(particles.count)
         self.scale = zone.scale(self.count)
         self.threads = 1 if wp.get_device(self.device).is_cpu else int(max(1, min(self.count, 1 << 14)))
@@ -43,14 +39,9 @@ class DriftStage:
             self.last = wp.zeros(2, dtype=wp.float64)
         self._count, self._write = drift_kernels()
         # the series starts at t = 0 from the initial positions (host copies of the scene's)
-        n0 = float(np.count_nonzero(self.in_zone(sim.scene.particles.arrays().positions))) if self.count else 0.0
+        n0 = float(np.count_nonzero(zone.contains(context.scene.particles.arrays().positions))) if self.count else 0.0
         self.history: list[dict[str, float]] = [{"time": 0.0, "step": 0.0, "drift_particles": n0,
                                                  "drift_volume": n0 * self.scale}]
-        # the particle stage's Rerun cloud: the drift zone coloured apart
-        particles.point_colours = self.point_colours
-
-    def step(self) -> None:
-        return None
 
     def record(self, rows, row, column: int) -> None:
         if self.count:
@@ -65,15 +56,12 @@ class DriftStage:
         self.history.append({"time": float(time), "step": float(step), "drift_particles": n, "drift_volume": x})
         return {}
 
-    def in_zone(self, positions: np.ndarray) -> np.ndarray:
-        """Mask of the drift zone's particles among ``positions`` (n, 3) [m] (host)."""
-        return positions[:, self.zone.axis] > self.zone.top
+    def rerun_layout(self) -> RerunLayout:
+        return RerunLayout(series=[("/diagnostics/drift_volume", "drift volume X_d [-]")])
 
-    def point_colours(self, state: dict[str, np.ndarray]) -> np.ndarray:
-        """(n, 3) uint8: by speed (viridis), the drift zone's particles :data:`DRIFT_COLOUR`."""
-        colours = speed_colours(np.linalg.norm(state["velocities"], axis=1))
-        colours[self.in_zone(state["positions"])] = DRIFT_COLOUR
-        return colours
+    def checkpoint_arrays(self) -> dict:
+        """The last step's N_d and X_d."""
+        return {"last": self.last}
 
     def summary(self) -> dict:
         n, x = (float(v) for v in self.last.numpy())

@@ -26,6 +26,7 @@ array exists and the kernels are the eps_f == 1 ones.
 from __future__ import annotations
 
 import logging
+import math
 
 import numpy as np
 import warp as wp
@@ -33,22 +34,19 @@ import warp as wp
 from warpvofdp.grid import Grid
 from warpvofdp.kernels.boundary import pressure_ghost_kernel, scalar_ghost_kernel, velocity_ghost_kernel
 from warpvofdp.kernels.common import BC_CODES
+from warpvofdp.kernels.diagnostics import (ACC_CHANGE2, ACC_MAXU0, ACC_SPEED2, FLOW_DIAGNOSTIC_NAMES, NUM_ACC,
+                                           fraction_divergence_kernel, record_flow_kernel, reduction_kernels,
+                                           window_change_kernel)
 from warpvofdp.kernels.momentum import correction_kernel, helmholtz_kernels, predictor_kernel
 from warpvofdp.kernels.linalg import cg_kernels
 from warpvofdp.kernels.pressure import poisson_kernels
 from warpvofdp.solvers.linear import ConjugateGradient, JacobiPreconditioner
 from warpvofdp.solvers.pressure import PoissonOperator, make_pressure_preconditioner
 from warpvofdp.scene.core import Scene
+from warpvofdp.scene.coupling import two_way_coupled
+from warpvofdp.stages.stage import Stage, StageContext
 
 logger = logging.getLogger(__name__)
-
-
-def liquid_fraction_needed(scene: Scene) -> bool:
-    """True when the flow carries eps_f: particles coupled two-way to the liquid."""
-    if scene.particles is None:
-        return False
-    from warpvofdp.stages.coupling import two_way_coupled
-    return two_way_coupled(scene)
 
 
 def unknown_box(grid: Grid, scene: Scene, c: int) -> tuple[tuple[int, int, int], tuple[int, int, int]]:
@@ -121,20 +119,30 @@ class HelmholtzOperator:
                   device=self.device)
 
 
-class FlowStage:
+class FlowStage(Stage):
     """Device state and kernels of the liquid flow; see the module docstring.
 
     Arrays (ghosted, see :mod:`warpvofdp.grid`): ``u[c]`` velocity [m/s] on
     faces, ``p`` pressure [Pa], ``rho`` [kg/m^3] and ``mu`` [Pa s] on cells;
     with two-way coupled particles ``eps`` and ``eps_old`` [-] on cells and the particles' drag
     coefficients ``drag_coefficient`` [kg/(m^3 s)] on faces (else None).
-    ``dt`` is a one-element device array [s] written by the time-step kernel.
+    ``dt`` is the context's one-element device array [s] written by the time-step kernel.
+
+    Diagnostics per step: :data:`~warpvofdp.kernels.diagnostics.FLOW_DIAGNOSTIC_NAMES`
+    (PCG iterations and residual, the relative change rate ||u^{n+1} - u^n|| / (||u|| dt)
+    [1/s], max |div u| dt, the specific kinetic energy [m^2/s^2]).
     """
 
     name = "flow"
+    owns_velocity = True
+    diagnostic_names = FLOW_DIAGNOSTIC_NAMES
+    #: carry eps_f: None = when the scene's particles are coupled two-way (a test may force it)
+    carries_liquid_fraction: bool | None = None
 
-    def __init__(self, scene: Scene, grid: Grid, real, device, dt, liquid_fraction: bool | None = None):
-        """``liquid_fraction``: carry eps_f (None: when the scene's particles are coupled two-way)."""
+    def __init__(self, context: StageContext):
+        super().__init__(context)
+        scene, grid, real, device = context.scene, context.grid, context.real, context.device
+        dt = context.dt
         self.scene, self.grid, self.real, self.device, self.dt = scene, grid, real, device, dt
         self.implicit_viscous = scene.time.viscous == "implicit"
         self.bc = BoundaryData(scene, grid, real, device)
@@ -145,7 +153,8 @@ class FlowStage:
         self.rho = wp.full(grid.cell_shape, scene.liquid.density, dtype=real, device=device)
         self.mu = wp.full(grid.cell_shape, scene.liquid.viscosity, dtype=real, device=device)
         # liquid fraction eps_f (eqs 1-2): only for two-way coupled particles
-        self.liquid_fraction = liquid_fraction_needed(scene) if liquid_fraction is None else bool(liquid_fraction)
+        forced = self.carries_liquid_fraction
+        self.liquid_fraction = two_way_coupled(scene) if forced is None else bool(forced)
         self.eps = self.eps_old = self.drag_coefficient = None
         if self.liquid_fraction:
             self.eps = wp.ones(grid.cell_shape, dtype=real, device=device)
@@ -193,6 +202,33 @@ class FlowStage:
         for c in range(3):
             self.bc.fill_velocity(self.u[c], c)
         self.bc.fill_pressure(self.p)
+        self._setup_diagnostics()
+
+    def _setup_diagnostics(self) -> None:
+        """Reductions of the step's diagnostics (own accumulator), and the steady-state reference."""
+        grid, real, device = self.grid, self.real, self.device
+        self._sumsq, self._maxdiv = reduction_kernels(real)
+        self._record = record_flow_kernel()
+        self._fraction_divergence = fraction_divergence_kernel(real) if self.eps is not None else None
+        self.acc = wp.zeros(NUM_ACC, dtype=wp.float64, device=device)
+        self._no_iterations = wp.zeros(1, dtype=wp.int32, device=device)
+        self._ones = wp.vec3i(1, 1, 1)
+        # velocity maxima for the CFL limit run over all real faces of each component
+        self._real_faces = []
+        for c in range(3):
+            ext = list(grid.cells)
+            ext[c] += 1
+            self._real_faces.append(tuple(ext))
+        self._num_cells = float(grid.num_cells)
+        # steady-state test over a window of steps (allocated only when the scene asks for it):
+        # the per-step change of a float32 field has a round-off floor ~1e-7/dt, which at the
+        # explicit viscous dt of the paper's duct (5e-5 s) is already 2e-3 1/s
+        self._u_ref = None
+        if self.scene.time.steady_tol is not None:
+            self._u_ref = [wp.clone(u) for u in self.u]
+            self._window_sums = wp.zeros(2, dtype=wp.float64, device=device)
+            self._window_kernel = window_change_kernel(real)
+            self._window_t0 = 0.0
 
     def _select_predictor(self) -> None:
         with_force = self.face_force is not None
@@ -219,6 +255,22 @@ class FlowStage:
         self.bc.fill_scalar(self.mu)
         self.poisson.update_coefficients()
         self.pressure_pre.setup()
+
+    # ---- the step (launches only) -----------------------------------------------------------
+    def _reduce_box(self, a, offset, box, acc, sum_slot, max_slot) -> None:
+        wp.launch(self._sumsq, dim=(box[0], box[1]), inputs=[a, offset, box[2], acc, sum_slot, max_slot],
+                  device=self.device)
+
+    def velocity_maxima(self, acc) -> None:
+        """max |u_c| over all real faces into acc[ACC_MAXU0 + c] (the CFL limit)."""
+        for c in range(3):
+            self._reduce_box(self.u[c], self._ones, self._real_faces[c], acc, -1, ACC_MAXU0 + c)
+
+    def begin_step(self) -> None:
+        """Zero the face forces that the stages before this one add into."""
+        if self.face_force is not None:
+            for f in self.face_force:
+                f.zero_()
 
     def step(self) -> None:
         dev, bc = self.device, self.bc
@@ -264,6 +316,52 @@ class FlowStage:
         delta.zero_()
         cg.solve(delta)
         wp.launch(self._add_box, dim=op.box, inputs=[delta, op.offset, self.u_star[c]], device=self.device)
+
+    def record(self, rows, row, column: int) -> None:
+        """Change rate and kinetic energy over the unknown faces (u_star now holds u^{n+1} - u^n),
+        the continuity residual (with a liquid fraction div(eps u) + d eps/dt, eq 1), the PCG counters."""
+        acc = self.acc
+        acc.zero_()
+        for c in range(3):
+            offset, box = self.boxes[c]
+            self._reduce_box(self.u_star[c], offset, box, acc, ACC_CHANGE2, -1)
+            self._reduce_box(self.u[c], offset, box, acc, ACC_SPEED2, -1)
+        n = self.grid.cells
+        if self.eps is not None:
+            wp.launch(self._fraction_divergence, dim=n[:2],
+                      inputs=[self.u[0], self.u[1], self.u[2], self.eps, self.eps_old, self.dt, self.inv_dx, n[2],
+                              acc], device=self.device)
+        else:
+            wp.launch(self._maxdiv, dim=n[:2], inputs=[self.u[0], self.u[1], self.u[2], self.inv_dx, n[2], acc],
+                      device=self.device)
+        vit = [cg.iteration for cg in self.viscous_cg] or [self._no_iterations] * 3
+        cg = self.pressure_cg
+        wp.launch(self._record, dim=1,
+                  inputs=[acc, self.context.dt64, cg.iteration, cg.scalars, vit[0], vit[1], vit[2], self._num_cells,
+                          rows, row, column], device=self.device)
+
+    def window_change_rate(self, time: float) -> float | None:
+        """||u - u_ref|| / (||u|| (t - t_ref)) [1/s] since the last call; then u_ref = u (a host sync)."""
+        if self._u_ref is None:
+            return None
+        self._window_sums.zero_()
+        for c in range(3):
+            offset, box = self.boxes[c]
+            wp.launch(self._window_kernel, dim=(box[0], box[1]),
+                      inputs=[self.u[c], self._u_ref[c], offset, box[2], self._window_sums], device=self.device)
+        d2, s2 = self._window_sums.numpy()
+        span = time - self._window_t0
+        self._window_t0 = time
+        return math.sqrt(d2 / s2) / span if s2 > 0 and span > 0 else math.inf
+
+    def checkpoint_arrays(self) -> dict:
+        """u, v, w [m/s] and p [Pa]; with a liquid fraction eps and eps_old (rho, mu, the Poisson
+        coefficients and the face forces are rebuilt from them and the other stages each step)."""
+        out = {f"velocity_{'xyz'[c]}": self.u[c] for c in range(3)}
+        out["pressure"] = self.p
+        if self.eps is not None:
+            out.update(liquid_fraction=self.eps, liquid_fraction_old=self.eps_old)
+        return out
 
     # ---- host-side views (output intervals only) -------------------------------------------
     def cell_velocity(self) -> list[np.ndarray]:

@@ -2,9 +2,9 @@
 
 One :meth:`ParticleStage.step` (launches only; capturable in a CUDA graph):
 
-1. **Force update** ``velocity_update()``: the velocities at the start of the
-   step get the step's forces.  A dry scene kicks with gravity,
-   ``v += g dt``; the coupling stage replaces this hook with its implicit
+1. **Force update**: the velocities at the start of the step get the step's
+   forces.  A dry scene kicks with gravity, ``v += g dt``; in a solved flow the
+   stage's :class:`~warpvofdp.stages.coupling.FluidForces` runs the implicit
    drag / added-mass update of eq. 6 (it reads the fluid, writes ``v``).
 2. **Candidates**, once per step: each particle's *reach*, the path it may
    travel in the step, is ``skin_factor dt max(|v_i|, skin_reference v_rms)``
@@ -78,7 +78,6 @@ from __future__ import annotations
 
 import logging
 import math
-from typing import Callable
 
 import numpy as np
 import warp as wp
@@ -90,7 +89,8 @@ from warpvofdp.kernels.collisions import (A_LIMIT_STEPS, A_MAX_CANDIDATES, A_SKI
                                  finish_kernels, round_kernels, step_kernels)
 from warpvofdp.kernels.particles import DIAGNOSTIC_NAMES, kick_kernel, reach_kernels, summary_kernels
 from warpvofdp.scene.particles import ParticleSet
-from warpvofdp.simulation import SimulationDiverged
+from warpvofdp.stages.coupling import FluidForces
+from warpvofdp.stages.stage import RerunLayout, SimulationDiverged, Stage, StageContext
 
 logger = logging.getLogger(__name__)
 
@@ -103,31 +103,33 @@ class NeighbourListOverflow(SimulationDiverged):
     ``summary.json`` with ``stopped_by``), with a message naming the field to raise."""
 
 
-class ParticleStage:
-    """Hard-sphere particles of a scene (``sim.scene.particles``) in the domain box.
+class ParticleStage(Stage):
+    """Hard-sphere particles of a scene (``scene.particles``) in the domain box.
 
-    Built by the solver as ``ParticleStage(sim)``: reads ``sim.scene`` (particles,
-    domain, gravity), ``sim.dt`` (one-element device array [s], float32 or float64)
-    and ``sim.device``.  :meth:`standalone` builds one without a solver (tests,
-    benchmarks).
+    Built from the table as ``ParticleStage(context, flow=...)``: reads the scene
+    (particles, domain, gravity), ``context.dt`` (one-element device array [s], float32
+    or float64) and the device.  With a flow stage the particles feel the liquid: the
+    stage builds its :attr:`fluid_forces` (:class:`~warpvofdp.stages.coupling.FluidForces`,
+    eq. 6 and the implicit drag and added-mass update) and runs it before its move; the
+    coupling stage then maps what it computed.  Without one, gravity kicks the particles.
+    :meth:`standalone` builds one without a simulation (tests, benchmarks).
 
-    Slots for the coupling stage (fluid forces, implicit drag and added mass, ε_f):
-    ``velocity_update`` (a no-argument callable, launches only) is the force update
-    run before the collision-resolved move: the default kicks with gravity; the
-    coupling replaces it with its update of ``v`` from eq. 6 at the positions of the
-    step's start.  ``after_move`` is a list of callables run after the move (the
-    Lagrange-Euler mapping of ε_f and the reaction force).  Device arrays they use:
-    ``x``, ``v``, ``w`` (vec3d, [m], [m/s], [rad/s]), ``radius`` [m], ``inv_mass``
-    [1/kg] (0 for a fixed particle), ``species`` via ``species_host``; all float64.
-    A stage with only fixed particles runs nothing at all.
+    Device arrays: ``x``, ``v``, ``w`` (vec3d, [m], [m/s], [rad/s]), ``radius`` [m],
+    ``inv_mass`` [1/kg] (0 for a fixed particle), ``species`` via ``species_host``; all
+    float64.  A stage with only fixed particles moves nothing (it only updates their
+    fluid forces).
     """
 
     name = "particles"
     diagnostic_names = DIAGNOSTIC_NAMES
 
-    def __init__(self, sim):
-        scene = sim.scene
-        self._setup(scene.particles, scene.domain, scene.gravity, sim.dt, sim.device)
+    def __init__(self, context: StageContext, flow=None):
+        super().__init__(context)
+        scene = context.scene
+        self._setup(scene.particles, scene.domain, scene.gravity, context.dt, context.device)
+        if flow is not None:
+            ps = scene.particles
+            self.fluid_forces = FluidForces(context, self, flow, ps.forces, ps.coupling)
 
     @classmethod
     def standalone(cls, particles: ParticleSet, domain, gravity, dt: wp.array, device=None) -> "ParticleStage":
@@ -223,20 +225,29 @@ class ParticleStage:
         self._discard, self._drift, self._overlap = finish_kernels(dt_type)
         self._sum_motion, self._write_row = summary_kernels()
         self._alarm_kernel = alarm_kernel()
-        self.velocity_update: Callable[[], None] = self.gravity_kick if any(gravity) else _nothing
-        self.after_move: list[Callable[[], None]] = []
+        self.fluid_forces: FluidForces | None = None
+        self._gravity_kicks = any(gravity)
+        self.drift_zone = particles.drift_zone
 
     # ---- the step (launches only) ---------------------------------------------------------------
     def step(self) -> None:
         if not self.any_moving:
-            return   # nothing but fixed particles (a packed bed): no force update, no collisions
+            # nothing but fixed particles (a packed bed): their fluid forces only, no collisions
+            if self.fluid_forces is not None:
+                self.fluid_forces.update()
+            return
         self.stats.zero_()
         for saved, now in ((self.x_start, self.x), (self.v_start, self.v), (self.w_start, self.w)):
             wp.copy(saved, now)   # the step is undone from these if it hits max_rounds
         self.velocity_update()
         self.move()
-        for hook in self.after_move:
-            hook()
+
+    def velocity_update(self) -> None:
+        """The step's forces on the velocities at its start: the fluid's (eq. 6), or gravity."""
+        if self.fluid_forces is not None:
+            self.fluid_forces.update()
+        elif self._gravity_kicks:
+            self.gravity_kick()
 
     def gravity_kick(self) -> None:
         """v += g dt for the moving particles."""
@@ -386,8 +397,8 @@ class ParticleStage:
                 "max_overlap": float(s[S_OVERLAP]), "max_push": float(s[S_PUSH]), "v_max": float(s[S_VMAX]), "max_reach": float(s[S_SKIN])}
 
 
-def _nothing() -> None:
-    return None
+#: colour of the drift zone's particles in the Rerun cloud (RGB)
+DRIFT_COLOUR = (240, 80, 30)
 
 
 # viridis at 0, 1/4, 1/2, 3/4, 1 (RGB 0..255)

@@ -37,7 +37,7 @@ import math
 import numpy as np
 import warp as wp
 
-from warpvofdp.grid import Grid
+from warpvofdp.stages.stage import Stage, StageContext
 from warpvofdp.kernels.smoothing import (NO_CURVATURE, balanced_force_kernel, csf_force_kernel, curvature_kernel,
                                 extend_curvature_kernel, fill_height_curvature_kernel, height_curvature_kernel,
                                 smoothing_direct_kernel, smoothing_pass_kernel)
@@ -82,7 +82,7 @@ def smoothing_weights(kind: str = "polynomial", width: float = 2.0) -> np.ndarra
     return w / w.sum()
 
 
-class SurfaceTension:
+class SurfaceTension(Stage):
     """F~, kappa and the surface force on the faces; see the module docstring.
 
     Arrays (ghosted cell arrays, interior meaningful): ``smoothed`` F~ [-];
@@ -91,30 +91,35 @@ class SurfaceTension:
     force uses: with CSF the interface curvature carried across the band, with the
     balanced force the height-function curvature in the interface cells.  Cells
     without a curvature hold NO_CURVATURE (1e30; :meth:`fields` shows them as 0).
-    ``flow`` provides ``face_force`` (three face arrays [N/m^3], requested here with
-    ``flow.request_face_force()``) and ``boxes`` (offset, extent) of each component's
-    unknown faces.
+    ``vof`` provides ``F``; ``flow`` provides ``face_force`` (three face arrays [N/m^3],
+    requested here with ``flow.request_face_force()``) and ``boxes`` (offset, extent) of
+    each component's unknown faces.  The options are the scene's (``scene.surface``).
 
-    ``separable`` picks three 1-D smoothing passes (default) or one 3-D stencil.
+    :attr:`separable` picks three 1-D smoothing passes (default) or one 3-D stencil.
     With ``surface_tension == 0`` nothing is allocated and :meth:`step` launches nothing.
     """
 
     name = "surface_tension"
+    #: three 1-D smoothing passes (True) or one 3-D stencil (False; for timing comparisons)
+    separable = True
 
-    def __init__(self, scene, grid: Grid, real, device, F, flow, options: SurfaceTensionOptions | None = None,
-                 separable: bool = True):
+    def __init__(self, context: StageContext, vof, flow):
+        super().__init__(context)
+        scene, grid, real, device = context.scene, context.grid, context.real, context.device
+        F = vof.F
+        separable = self.separable
         self.scene, self.grid, self.real, self.device, self.F, self.flow = scene, grid, real, device, F, flow
-        self.sigma = float(getattr(scene, "surface_tension", 0.0))
-        self.options = options or surface_options(scene)
+        self.sigma = float(scene.surface_tension)
+        self.options = surface_options(scene)
         self.options.validate()
         self.smoothed = None
         self.curvature = None
         self.curvature_raw = None
+        self.weights = np.zeros(0)
         self._launches = []
         if self.sigma == 0.0:
             return
-        if hasattr(flow, "request_face_force"):
-            flow.request_face_force()
+        flow.request_face_force()
         opt = self.options
         vec3r = wp.types.vector(3, real)
         n = grid.cells
@@ -193,7 +198,7 @@ class SurfaceTension:
         """Run-level figures for summary.json (``stages.surface_tension``)."""
         o = self.options
         return {"surface_force": o.surface_force, "smoothing_kernel": o.smoothing_kernel,
-                "smoothing_width": o.smoothing_width, "weights": [float(w) for w in getattr(self, "weights", [])],
+                "smoothing_width": o.smoothing_width, "weights": [float(w) for w in self.weights],
                 "capillary_dt_limit": self.dt_limit()}
 
     def fields(self) -> dict[str, np.ndarray]:

@@ -10,8 +10,8 @@ One step (all launches, capturable; kernels in :mod:`warpvofdp.kernels.vof`)::
              rho (eq 4) and mu (eq 5) into the flow stage
     flow.properties_changed()                                   (with a flow stage)
 
-The face velocities are ``sim.velocity.u`` (the flow stage's u^n, or a prescribed flow's),
-``dt`` the device step ``sim.dt``.  Diagnostics per step (``/diagnostics``):
+The face velocities are ``velocity.u`` (the flow stage's u^n, or a prescribed flow's),
+``dt`` the device step ``context.dt``.  Diagnostics per step (``/diagnostics``):
 ``gas_volume`` [m^3] = sum (1 - F) V_cell, ``gas_volume_drift`` = (V - V_0)/V_0 (0 without
 initial gas), ``vof_clipped_volume`` [m^3] (what round-off pushed outside [0, 1] in the
 step's sweeps and was clipped), ``vof_f_min`` / ``vof_f_max`` (extremes of F over the step
@@ -38,6 +38,7 @@ from warpvofdp.kernels.vof import (ACC_GAS, ACC_GAS0, ACC_RUN_CLIP, ACC_RUN_DRIF
 from warpvofdp.kernels.vof_fraction import advect_fraction_kernel, fluid_start_kernel
 from warpvofdp.scene.core import FACE_NAMES
 from warpvofdp.scene.shapes import liquid_fraction, vof_options
+from warpvofdp.stages.stage import RerunLayout, Stage, StageContext
 
 logger = logging.getLogger(__name__)
 
@@ -55,7 +56,7 @@ def sweep_orders(active: tuple[int, ...], kind: str) -> list[tuple[int, ...]]:
     return [active, active[::-1]] if len(active) > 1 else [active]
 
 
-class VOFStage:
+class VOFStage(Stage):
     """F and its advection; see the module docstring.  ``F`` is a ghosted cell array of the
     scene's precision; ``initial_fraction`` the stored F at t = 0 (host, (nx, ny, nz))."""
 
@@ -65,15 +66,17 @@ class VOFStage:
     face_fluxes = False
     diagnostic_names = ("gas_volume", "gas_volume_drift", "vof_clipped_volume", "vof_f_min", "vof_f_max")
 
-    def __init__(self, sim):
-        scene, grid = sim.scene, sim.grid
-        self.sim, self.scene, self.grid = sim, scene, grid
-        self.device, self.real = sim.device, sim.real
+    def __init__(self, context: StageContext, prescribed_flow: Stage | None = None, flow: Stage | None = None):
+        """``flow``: the flow stage (its u, rho, mu, eps), or None with ``prescribed_flow`` (its u)."""
+        super().__init__(context)
+        scene, grid = context.scene, context.grid
+        self.scene, self.grid = scene, grid
+        self.device, self.real = context.device, context.real
         self.options = opts = vof_options(scene)
-        if sim.velocity is None:
+        self.velocity = prescribed_flow if prescribed_flow is not None else flow
+        if self.velocity is None:
             raise ValueError("the VOF stage needs face velocities (a flow stage or a prescribed flow)")
-        self.velocity = sim.velocity
-        self.flow = sim.flow
+        self.flow = flow
         n = grid.cells
         self.n = wp.vec3i(*n)
         self.h = vec3d(*grid.spacing)
@@ -182,30 +185,30 @@ class VOFStage:
         buffers = (self.F, self._F_other)
         if self.eps is not None:
             wp.launch(self._fluid_start, dim=self.grid.cell_shape,
-                      inputs=[self.eps, self.flow.eps_old, self.sim.dt, self._dt_last, self._e[0]], device=dev)
+                      inputs=[self.eps, self.flow.eps_old, self.context.dt, self._dt_last, self._e[0]], device=dev)
         for s in range(self.num_sweeps):
             F_in, F_out = buffers[s % 2], buffers[(s + 1) % 2]
             self.reconstruct(F_in, first=s == 0)
             if self.eps is not None:
                 wp.launch(self._advect_fraction, dim=self.grid.cells,
                           inputs=[F_in, F_out, self.planes, self.eps, self._e[s % 2], self._e[(s + 1) % 2],
-                                  u[0], u[1], u[2], self.sim.dt, self.inv_dx, self.n, self.fbc, self.order,
+                                  u[0], u[1], u[2], self.context.dt, self.inv_dx, self.n, self.fbc, self.order,
                                   self.phase, self.num_sweeps, s, self.acc], device=dev)
                 continue
             if self.face_fluxes:
                 wp.launch(self._sweep_fluxes, dim=tuple(c + 1 for c in self.grid.cells),
-                          inputs=[F_in, self.planes, u[0], u[1], u[2], self.sim.dt, self.inv_dx, self.n, self.fbc,
+                          inputs=[F_in, self.planes, u[0], u[1], u[2], self.context.dt, self.inv_dx, self.n, self.fbc,
                                   self.order, self.phase, self.num_sweeps, s, self._flux], device=dev)
                 wp.launch(self._sweep_update, dim=self.grid.cells,
-                          inputs=[F_in, F_out, self.indicator, u[0], u[1], u[2], self.sim.dt, self.inv_dx, self.order,
+                          inputs=[F_in, F_out, self.indicator, u[0], u[1], u[2], self.context.dt, self.inv_dx, self.order,
                                   self.phase, self.num_sweeps, s, self._flux, self.acc], device=dev)
                 continue
             wp.launch(self._advect, dim=self.grid.cells,
-                      inputs=[F_in, F_out, self.planes, self.indicator, u[0], u[1], u[2], self.sim.dt, self.inv_dx,
+                      inputs=[F_in, F_out, self.planes, self.indicator, u[0], u[1], u[2], self.context.dt, self.inv_dx,
                               self.n, self.fbc, self.order, self.phase, self.num_sweeps, s, self.acc], device=dev)
         self._launch_finish(buffers[self.num_sweeps % 2])
         if self.eps is not None:
-            wp.copy(self._dt_last, self.sim.dt)
+            wp.copy(self._dt_last, self.context.dt)
         if self.flow is not None:
             self.flow.properties_changed()
 
@@ -380,6 +383,19 @@ class VOFStage:
         if len(pts["area"]):
             rerun.log_points(time, step, "interface", pts["position"], radii=0.3 * min(self.grid.spacing),
                              colors=self.point_colours(pts))
+
+    def rerun_layout(self) -> RerunLayout:
+        return RerunLayout(points=["interface"],
+                           series=[("/diagnostics/bubbles/z", "bubble heights [m]"),
+                                   ("/diagnostics/bubbles/rise_velocity", "bubble rise velocities [m/s]")])
+
+    def checkpoint_arrays(self) -> dict:
+        """F (cell-centred with ghosts), the sweep-order phase, the running gas-volume sums; with a
+        fluid fraction the fraction the fluxes were last advected with and that step's dt."""
+        out = {"liquid_fraction": self.F, "sweep_phase": self.phase, "accumulators": self.acc}
+        if self.eps is not None:
+            out.update(fluid_fraction_swept=self._e[0], fluid_fraction_swept_other=self._e[1], dt_last=self._dt_last)
+        return out
 
     def on_sync_rerun(self, time: float, step: int, rerun) -> None:
         """Each bubble's height [m] and rise velocity [m/s] of this sync, as the time series
