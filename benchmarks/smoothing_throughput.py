@@ -27,11 +27,6 @@ from warpvofdp.scene.surface import SurfaceTensionOptions  # noqa: E402
 from warpvofdp.stages.surface_tension import SurfaceTension  # noqa: E402
 
 
-class _Scene:
-    surface_tension = 0.07
-    surface = None
-
-
 class _Faces:
     """The part of the flow stage the surface force needs: face_force and the unknown-face boxes (walls)."""
 
@@ -39,6 +34,9 @@ class _Faces:
         self.face_force = [wp.zeros(grid.face_shape(c), dtype=real, device=device) for c in range(3)]
         self.boxes = [(wp.vec3i(*[2 if d == c else 1 for d in range(3)]),
                        tuple(n - 1 if d == c else n for d, n in enumerate(grid.cells))) for c in range(3)]
+
+    def request_face_force(self):
+        return self.face_force
 
 
 def timed(fn, repeat, device):
@@ -68,9 +66,9 @@ def main() -> None:
     print(f"device {a.device}, {n}^3 cells, {a.precision}, h = {a.width} dx")
     for force in ("csf", "balanced"):
         for separable in (True, False):
-            st = SurfaceTension(_Scene(), grid, real, a.device, F, _Faces(grid, real, a.device),
-                                options=SurfaceTensionOptions(surface_force=force, smoothing_width=a.width),
-                                separable=separable)
+            st = SurfaceTension.standalone(F, grid, 0.07, _Faces(grid, real, a.device),
+                                           SurfaceTensionOptions(surface_force=force, smoothing_width=a.width),
+                                           real=real, device=a.device, separable=separable)
             groups = {"smoothing": [], "curvature": [], "force": []}
             for launch in st._launches:
                 key = launch[0].key

@@ -14,6 +14,8 @@ from warpvofdp.kernels.pressure import face_coefficient_kernel, poisson_kernels
 from warpvofdp.scene import (Boundaries, Domain, FreeSlip, Fluid, Inflow, Numerics, Outflow, OutputControl, Scene,
                              TimeControl, Wall)
 from warpvofdp.simulation import Simulation
+from warpvofdp.stages.stage import Stage
+from warpvofdp.stages.table import StageKind
 
 
 def closed_box(precision="float64", **kw):
@@ -55,31 +57,30 @@ def test_liquid_at_rest_through_a_fixed_bed_stays_at_rest(viscous):
     assert np.all(np.abs(sim.status.last_row["max_divergence_dt"]) < 1e-12)
 
 
-class ConstantFraction:
-    """A stage that sets eps_f = eps_old = value everywhere (no particles)."""
+class ConstantFraction(Stage):
+    """A stage that sets eps_f = eps_old = value everywhere (no particles); a subclass sets ``value``."""
 
     name = "fraction"
+    value = 1.0
 
-    def __init__(self, sim, value):
-        sim.stage("flow").eps.fill_(value)
-        sim.stage("flow").eps_old.fill_(value)
-        sim.stage("flow").properties_changed()
-
-    def step(self):
-        pass
+    def __init__(self, context, flow):
+        super().__init__(context)
+        flow.eps.fill_(self.value)
+        flow.eps_old.fill_(self.value)
+        flow.properties_changed()
 
 
-class WithFraction(Simulation):
-    def __init__(self, scene, value):
-        self._value = value
-        super().__init__(scene, "cpu")
+class FractionFlow(FlowStage):
+    carries_liquid_fraction = True
 
-    def _build_stages(self):
-        if self._value is not None:
-            self.flow = FlowStage(self.scene, self.grid, self.real, self.device, self.dt, liquid_fraction=True)
-            self.velocity = self.flow
-            return [ConstantFraction(self, self._value), self.flow]
-        return [self.flow]
+
+def WithFraction(scene, value):
+    """The scene's run; with ``value`` a flow carrying eps_f = value everywhere."""
+    if value is None:
+        return Simulation(scene, "cpu")
+    fraction = type("Fraction", (ConstantFraction,), {"value": value})
+    return Simulation(scene, "cpu", stages=[StageKind("fraction", fraction, needs=("flow",)),
+                                            StageKind("flow", FractionFlow)])
 
 
 @pytest.mark.parametrize("viscous", ["explicit", "implicit"])
@@ -98,9 +99,9 @@ def test_a_uniform_liquid_fraction_changes_nothing(viscous):
     plain.run()
     scaled.run()
     for c in range(3):
-        np.testing.assert_allclose(scaled.flow.u[c].numpy(), plain.flow.u[c].numpy(), rtol=0, atol=1e-9 * 0.1)
-    p0 = plain.flow.p.numpy()[1:-1, 1:-1, 1:-1]
-    np.testing.assert_allclose(scaled.flow.p.numpy()[1:-1, 1:-1, 1:-1], p0, rtol=0, atol=1e-9 * np.abs(p0).max())
+        np.testing.assert_allclose(scaled.stage("flow").u[c].numpy(), plain.stage("flow").u[c].numpy(), rtol=0, atol=1e-9 * 0.1)
+    p0 = plain.stage("flow").p.numpy()[1:-1, 1:-1, 1:-1]
+    np.testing.assert_allclose(scaled.stage("flow").p.numpy()[1:-1, 1:-1, 1:-1], p0, rtol=0, atol=1e-9 * np.abs(p0).max())
 
 
 def test_a_scene_without_particles_runs_the_foundation_kernels():
@@ -139,7 +140,7 @@ def test_mapped_force_is_minus_the_particle_forces():
     sim = WithParticles(scene, data, use_graph=False)
     with wp.ScopedDevice("cpu"):
         sim.advance(4)                       # a developing liquid
-    F = sim.stage("coupling").fluid_force.numpy()
+    F = sim.stage("particles").fluid_forces.fluid_force.numpy()
     Vc = float(np.prod(sim.grid.spacing))
     for c in range(3):
         total = sim.stage("flow").face_force[c].numpy().sum() * Vc

@@ -140,11 +140,11 @@ def test_width_zero_is_the_trilinear_mapping_bit_for_bit():
     for width in (0.0, 0.5 * min(ref.grid.spacing)):
         sim = WithParticles(scene, data, options=Coupling(mapping_filter_width=width), use_graph=False)
         assert sim.stage("coupling").mapping_filter is None and not hasattr(sim.stage("coupling"), "_force")
-        np.testing.assert_array_equal(sim.stage("flow").eps.numpy(), ref.flow.eps.numpy())
+        np.testing.assert_array_equal(sim.stage("flow").eps.numpy(), ref.stage("flow").eps.numpy())
     filtered = WithParticles(scene, data, options=Coupling(mapping_filter_width=3 * max(ref.grid.spacing)),
                              use_graph=False)
     assert filtered.coupling.mapping_filter is not None
-    assert not np.array_equal(filtered.flow.eps.numpy(), ref.flow.eps.numpy())
+    assert not np.array_equal(filtered.stage("flow").eps.numpy(), ref.stage("flow").eps.numpy())
 
 
 def test_filtered_volume_and_force_equal_the_particles():
@@ -172,13 +172,13 @@ def test_filtered_volume_and_force_equal_the_particles():
     eps = interior(sim.stage("flow").eps)
     assert sim.stage("coupling").statistics()["eps_floor_cells"] == 0 and eps.max() <= 1.0
     assert ((1 - eps).sum() * Vc) == pytest.approx((np.pi / 6 * d ** 3).sum(), rel=1e-12)
-    F = sim.stage("coupling").fluid_force.numpy()
+    F = sim.stage("particles").fluid_forces.fluid_force.numpy()
     for c in range(3):
         total = sim.stage("flow").face_force[c].numpy().sum() * Vc
         assert total == pytest.approx(-F[:, c].sum(), abs=1e-12 * np.abs(F[:, c]).sum())
     assert np.abs(F).max() > 0
     unfiltered = WithParticles(scene, data, use_graph=False)
-    assert eps.std() < interior(unfiltered.flow.eps).std()
+    assert eps.std() < interior(unfiltered.stage("flow").eps).std()
 
 
 def test_captured_step_with_the_filter_equals_eager_launches():

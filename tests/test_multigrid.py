@@ -326,8 +326,8 @@ def test_capture_replays_the_multigrid_step_bit_identically():
     eager.advance(8)
     graph.advance(8)
     for c in range(3):
-        assert np.array_equal(eager.flow.u[c].numpy(), graph.flow.u[c].numpy())
-    assert np.array_equal(eager.flow.p.numpy(), graph.flow.p.numpy())
+        assert np.array_equal(eager.stage("flow").u[c].numpy(), graph.stage("flow").u[c].numpy())
+    assert np.array_equal(eager.stage("flow").p.numpy(), graph.stage("flow").p.numpy())
 
 
 def test_setup_is_capturable():

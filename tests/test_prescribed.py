@@ -27,7 +27,7 @@ def enright(x, y, z, t, T):
 def test_enright_faces_are_divergence_free_face_means():
     n = (12, 10, 14)
     sim = Simulation(scene(PrescribedFlow("enright_deformation", period=3.0), n), "cpu")
-    u = [a.numpy() for a in sim.velocity.u]
+    u = [a.numpy() for a in sim.stage("prescribed_flow").u]
     h = [1.0 / m for m in n]
     div = ((u[0][2:-1, 1:-1, 1:-1] - u[0][1:-2, 1:-1, 1:-1]) / h[0]
            + (u[1][1:-1, 2:-1, 1:-1] - u[1][1:-1, 1:-2, 1:-1]) / h[1]
@@ -51,7 +51,7 @@ def test_enright_faces_are_divergence_free_face_means():
 def test_time_factor_at_the_middle_of_the_step_and_dt_limit():
     T = 3.0
     sim = Simulation(scene(PrescribedFlow("enright_deformation", period=T), (8, 8, 8), cfl=0.5), "cpu")
-    stage = sim.velocity
+    stage = sim.stage("prescribed_flow")
     # the Courant limit of the largest speeds (2, 1, 1) m/s at dx = 1/8: 0.5 / (4 * 8)
     assert stage.dt_limit() == pytest.approx(0.5 / 32, rel=1e-15)
     u0 = stage.u[0].numpy().copy()
@@ -65,12 +65,12 @@ def test_uniform_and_reversed_uniform():
     U = (0.3, -0.2, 0.1)
     sim = Simulation(scene(PrescribedFlow("uniform", velocity=U)), "cpu")
     for c in range(3):
-        assert np.all(sim.velocity.u[c].numpy() == U[c])
+        assert np.all(sim.stage("prescribed_flow").u[c].numpy() == U[c])
     sim = Simulation(scene(PrescribedFlow("uniform", velocity=U, period=2.0, reverse=True)), "cpu")
     sim.time.assign(np.array([1.5]))
     sim.dt.assign(np.array([0.5]))
-    sim.velocity.step()
-    np.testing.assert_allclose(sim.velocity.u[1].numpy(), U[1] * math.cos(math.pi * 1.75 / 2.0), rtol=1e-14)
+    sim.stage("prescribed_flow").step()
+    np.testing.assert_allclose(sim.stage("prescribed_flow").u[1].numpy(), U[1] * math.cos(math.pi * 1.75 / 2.0), rtol=1e-14)
 
 
 @pytest.mark.parametrize("flow, kw, field", [

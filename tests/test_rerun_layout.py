@@ -5,17 +5,23 @@ from types import SimpleNamespace
 import pytest
 
 from warpvofdp.drivers.run import _rerun_layout
+from warpvofdp.stages.drift import DriftStage
+from warpvofdp.stages.flow import FlowStage
+from warpvofdp.stages.particles import ParticleStage
+from warpvofdp.stages.surface_tension import SurfaceTension
+from warpvofdp.stages.vof import VOFStage
 
 pytest.importorskip("rerun")
 
 
-def fake_sim(stage_names, diagnostics):
-    return SimpleNamespace(stages=[SimpleNamespace(name=n) for n in stage_names],
+def fake_sim(stage_classes, diagnostics):
+    """The stages' own ``rerun_layout`` (it reads nothing of an instance) on bare instances."""
+    return SimpleNamespace(stages=[cls.__new__(cls) for cls in stage_classes],
                            diagnostic_names=("step", "time", *diagnostics))
 
 
 def test_bubbles_in_a_suspension_show_both_clouds_and_their_series():
-    points, key, names = _rerun_layout(fake_sim(("vof", "surface_tension", "particles", "drift", "flow"),
+    points, key, names = _rerun_layout(fake_sim((VOFStage, SurfaceTension, ParticleStage, DriftStage, FlowStage),
                                                 ("dt", "gas_volume", "drift_volume")))
     assert points == ["interface", "particles"]
     origins = [origin for origin, _ in key]
@@ -24,7 +30,7 @@ def test_bubbles_in_a_suspension_show_both_clouds_and_their_series():
 
 
 def test_single_phase_shows_its_convergence_series_and_no_clouds():
-    points, key, _ = _rerun_layout(fake_sim(("flow",), ("change_rate", "dt", "cfl")))
+    points, key, _ = _rerun_layout(fake_sim((FlowStage,), ("change_rate", "dt", "cfl")))
     assert points == [] and [origin for origin, _ in key] == ["/diagnostics/change_rate", "/diagnostics/dt"]
 
 

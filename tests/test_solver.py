@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from warpvofdp.kernels.diagnostics import DIAGNOSTIC_NAMES
+from warpvofdp.kernels.diagnostics import CORE_DIAGNOSTIC_NAMES
 from warpvofdp.drivers.run import build_scene, load_case
 from warpvofdp.simulation import Simulation
 
@@ -21,8 +21,8 @@ def test_graph_replay_is_bit_identical_to_eager_launches(viscous):
     eager.advance(12)
     graph.advance(12)
     for c in range(3):
-        assert np.array_equal(eager.flow.u[c].numpy(), graph.flow.u[c].numpy())
-    assert np.array_equal(eager.flow.p.numpy(), graph.flow.p.numpy())
+        assert np.array_equal(eager.stage("flow").u[c].numpy(), graph.stage("flow").u[c].numpy())
+    assert np.array_equal(eager.stage("flow").p.numpy(), graph.stage("flow").p.numpy())
     assert np.array_equal(eager.read_diagnostics(), graph.read_diagnostics())
 
 
@@ -35,7 +35,7 @@ def test_adaptive_step_respects_cfl_and_lands_on_end_time():
     rows = []
     sim.run(on_sync=lambda status, r: rows.append(r))
     rows = np.concatenate(rows)
-    assert DIAGNOSTIC_NAMES[:4] == ("step", "time", "dt", "cfl")
+    assert CORE_DIAGNOSTIC_NAMES == ("step", "time", "dt", "cfl")
     step, time, dt, cfl = (rows[:, i] for i in range(4))
     assert np.all(cfl <= 0.4 * (1 + 1e-12))
     assert np.all(dt[1:] <= 1.05 * dt[:-1] * (1 + 1e-12))

@@ -1,4 +1,4 @@
-"""The stage protocol of the solver (warpvofdp/stage.py): a stage's face force, diagnostics
+"""The stage protocol (warpvofdp/stages/stage.py): a stage's face force, diagnostics
 columns, per-sync tables and dt limit reach the predictor, the diagnostics buffer, the
 HDF5 file and the device-side step choice; planar mode (one cell thick) is the thin slab.
 """
@@ -9,11 +9,13 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpvofdp.kernels.diagnostics import DIAGNOSTIC_NAMES
+from warpvofdp.kernels.diagnostics import CORE_DIAGNOSTIC_NAMES, FLOW_DIAGNOSTIC_NAMES
 from warpvofdp.output.hdf5 import RunWriter
 from warpvofdp.scene import Boundaries, Domain, FreeSlip, Fluid, Inflow, Numerics, Outflow, Scene, SceneError, \
     TimeControl
 from warpvofdp.simulation import Simulation
+from warpvofdp.stages.stage import Stage
+from warpvofdp.stages.table import StageKind, with_stage
 
 
 @wp.kernel
@@ -28,22 +30,25 @@ def _record_dt_times(rows: wp.array2d(dtype=wp.float64), row: wp.array(dtype=wp.
     rows[row[0] - 1, column] = dt[0] * factor
 
 
-class BodyForceStage:
+class BodyForceStage(Stage):
     """A test stage: a uniform force density f_z [N/m^3] on every z face, one diagnostics
     column (1000 dt), one table row per sync and a constant dt limit."""
 
     name = "body_force"
     diagnostic_names = ("thousand_dt",)
+    f_z, limit = 0.0, math.inf
 
-    def __init__(self, sim, f_z, limit):
-        self.sim, self.f_z, self.limit = sim, f_z, limit
-        self.force = sim.stage("flow").request_face_force()
+    def __init__(self, context, flow):
+        super().__init__(context)
+        self.force = flow.request_face_force()
 
     def step(self):
-        wp.launch(_add_uniform, dim=self.force[2].shape, inputs=[self.force[2], self.f_z], device=self.sim.device)
+        wp.launch(_add_uniform, dim=self.force[2].shape, inputs=[self.force[2], self.f_z],
+                  device=self.context.device)
 
     def record(self, rows, row, column):
-        wp.launch(_record_dt_times, dim=1, inputs=[rows, row, column, self.sim.dt, 1000.0], device=self.sim.device)
+        wp.launch(_record_dt_times, dim=1, inputs=[rows, row, column, self.context.dt, 1000.0],
+                  device=self.context.device)
 
     def dt_limit(self):
         return self.limit
@@ -52,13 +57,10 @@ class BodyForceStage:
         return {"probe": {"time": np.array([time]), "step": np.array([float(step)])}}
 
 
-class WithStage(Simulation):
-    def __init__(self, scene, f_z, limit):
-        self._f_z, self._limit = f_z, limit
-        super().__init__(scene, "cpu")
-
-    def _build_stages(self):
-        return [BodyForceStage(self, self._f_z, self._limit), self.flow]
+def WithStage(scene, f_z, limit):
+    """The scene's run with a :class:`BodyForceStage` of ``f_z`` and ``limit`` before the flow stage."""
+    stage = type("BodyForce", (BodyForceStage,), {"f_z": f_z, "limit": limit})
+    return Simulation(scene, "cpu", stages=with_stage(scene, StageKind("body_force", stage, needs=("flow",))))
 
 
 def closed_box(**kw):
@@ -83,13 +85,13 @@ def test_uniform_face_force_is_balanced_by_the_pressure():
 def test_stage_columns_tables_and_dt_limit():
     limit = 2.5e-4  # s, below dt_max = 1e-3: every step must take it
     sim = WithStage(closed_box(), 0.0, limit=limit)
-    assert sim.diagnostic_names == DIAGNOSTIC_NAMES + ("thousand_dt",)
+    assert sim.diagnostic_names == CORE_DIAGNOSTIC_NAMES + ("thousand_dt",) + FLOW_DIAGNOSTIC_NAMES
     batches, tables = [], []
     sim.run(on_sync=lambda status, rows: (batches.append(rows), tables.append(status.tables)))
     rows = np.concatenate(batches)
-    dt = rows[:, DIAGNOSTIC_NAMES.index("dt")]
+    dt = rows[:, CORE_DIAGNOSTIC_NAMES.index("dt")]
     assert np.all(dt <= limit * (1 + 1e-12)) and dt[1:-1].max() == pytest.approx(limit, rel=1e-12)
-    np.testing.assert_allclose(rows[:, -1], 1000.0 * dt, rtol=1e-12)
+    np.testing.assert_allclose(rows[:, sim.diagnostic_names.index("thousand_dt")], 1000.0 * dt, rtol=1e-12)
     assert all(t["probe"]["time"].shape == (1,) for t in tables)
 
 
@@ -127,13 +129,13 @@ def test_planar_mode_equals_a_thin_slab():
     slab = Simulation(channel(3, 0.0075), "cpu")
     planar.run()
     slab.run()
-    w1 = planar.flow.u[2].numpy()[1:-1, 1, 1:-1]
-    w3 = slab.flow.u[2].numpy()[1:-1, 1:-1, 1:-1]
+    w1 = planar.stage("flow").u[2].numpy()[1:-1, 1, 1:-1]
+    w3 = slab.stage("flow").u[2].numpy()[1:-1, 1:-1, 1:-1]
     # the slab is y-invariant up to the pressure solve's tolerance (the red-black multigrid
     # smoother is not symmetric in y, so the iterate is y-invariant only to rtol 1e-6)
     assert np.abs(w3 - w3[:, 1:2, :]).max() < 1e-6 * np.abs(w3).max()
     assert np.abs(w1 - w3[:, 1, :]).max() < 1e-6 * np.abs(w3).max()
-    assert np.abs(planar.flow.u[1].numpy()).max() == 0.0
+    assert np.abs(planar.stage("flow").u[1].numpy()).max() == 0.0
 
 
 def test_planar_mode_needs_free_slip():

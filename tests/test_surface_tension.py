@@ -36,14 +36,16 @@ class Faces:
         self.boxes = [(wp.vec3i(*[2 if d == c else 1 for d in range(3)]),
                        tuple(n - 1 if d == c else n for d, n in enumerate(grid.cells))) for c in range(3)]
 
+    def request_face_force(self):
+        return self.face_force
+
 
 def surface(F, grid, sigma=1.0, real=wp.float64, **options):
     """A SurfaceTension on the ghosted field F, stepped once; (stage, faces)."""
     faces = Faces(grid, real)
-    scene = types.SimpleNamespace(surface_tension=sigma, surface=None)
     np_real = np.float64 if real == wp.float64 else np.float32
-    st = SurfaceTension(scene, grid, real, DEVICE, wp.array(F.astype(np_real), dtype=real, device=DEVICE), faces,
-                        options=SurfaceTensionOptions(**options))
+    st = SurfaceTension.standalone(wp.array(F.astype(np_real), dtype=real, device=DEVICE), grid, sigma, faces,
+                                   SurfaceTensionOptions(**options), real=real, device=DEVICE)
     st.step()
     return st, faces
 
@@ -140,9 +142,9 @@ def test_smoothing_matches_numpy_reference(cells, separable):
         p = np.pad(ref, pad, mode="symmetric")
         ref = sum(w[q] * np.take(p, np.arange(q, q + cells[a]), axis=a) for q in range(len(w)))
     faces = Faces(Grid(cells, tuple(float(c) for c in cells)))
-    st = SurfaceTension(types.SimpleNamespace(surface_tension=1.0, surface=None), Grid(cells, tuple(map(float, cells))),
-                        wp.float64, DEVICE, wp.array(F, dtype=wp.float64, device=DEVICE), faces,
-                        options=SurfaceTensionOptions(smoothing_width=3.0), separable=separable)
+    st = SurfaceTension.standalone(wp.array(F, dtype=wp.float64, device=DEVICE), Grid(cells, tuple(map(float, cells))),
+                                   1.0, faces, SurfaceTensionOptions(smoothing_width=3.0), device=DEVICE,
+                                   separable=separable)
     st.step()
     assert np.abs(st.smoothed.numpy()[1:-1, 1:-1, 1:-1] - ref).max() <= 250 * EPS64
 
@@ -401,8 +403,8 @@ def test_planar_laplace_equals_thin_slab():
     sim3 = FrozenInterfaceSimulation(scene, F3, liquid, gas, 0.07, SurfaceTensionOptions(surface_force="balanced"),
                                      use_graph=False)
     sim3.advance(1)
-    p1 = sim1.flow.p.numpy()[1:-1, 1:-1, 1]
-    p3 = sim3.flow.p.numpy()[1:-1, 1:-1, 1:-1]
+    p1 = sim1.stage("flow").p.numpy()[1:-1, 1:-1, 1]
+    p3 = sim3.stage("flow").p.numpy()[1:-1, 1:-1, 1:-1]
     scale = 0.07 / (6 * dx)
     assert np.abs(p3 - p3[:, :, :1]).max() < 1e-8 * scale
     assert np.abs((p1 - p1.mean()) - (p3[:, :, 1] - p3[:, :, 1].mean())).max() < 1e-8 * scale

@@ -358,9 +358,23 @@ class ParticleStage(Stage):
                              colors=self.point_colours(state))
 
     def point_colours(self, state: dict[str, np.ndarray]) -> np.ndarray:
-        """(n, 3) uint8 colours of the Rerun cloud from :meth:`host_state`: by speed.  A stage
-        that knows more (the drift zone, :mod:`warpvofdp.stages.drift`) may replace this method."""
-        return speed_colours(np.linalg.norm(state["velocities"], axis=1))
+        """(n, 3) uint8 colours of the Rerun cloud from :meth:`host_state`: by speed (viridis);
+        with a drift zone (eq 22) its particles :data:`DRIFT_COLOUR`."""
+        colours = speed_colours(np.linalg.norm(state["velocities"], axis=1))
+        if self.drift_zone is not None:
+            colours[self.drift_zone.contains(state["positions"])] = DRIFT_COLOUR
+        return colours
+
+    def rerun_layout(self) -> RerunLayout:
+        return RerunLayout(points=["particles"])
+
+    def checkpoint_arrays(self) -> dict:
+        """Positions [m], velocities [m/s], angular velocities [rad/s] and the run totals; with
+        fluid forces their previous-step state (added mass)."""
+        out = {"positions": self.x, "velocities": self.v, "angular_velocities": self.w, "totals": self.totals}
+        if self.fluid_forces is not None:
+            out.update({f"fluid_forces/{k}": a for k, a in self.fluid_forces.checkpoint_arrays().items()})
+        return out
 
     def _sync_row(self, time: float, step: int) -> dict[str, float]:
         t, s = self.totals.numpy(), self.stats.numpy()

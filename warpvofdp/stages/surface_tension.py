@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import logging
 import math
+import types
 
 import numpy as np
 import warp as wp
@@ -175,6 +176,20 @@ class SurfaceTension(Stage):
             else:
                 L.append((csf_force_kernel(real, c), box,
                           [self.smoothed, self.curvature, self.n, self.inv_dx, real(self.sigma), offset, force]))
+
+    @classmethod
+    def standalone(cls, F, grid, sigma: float, faces, options: SurfaceTensionOptions | None = None,
+                   real=wp.float64, device="cpu", separable: bool = True) -> "SurfaceTension":
+        """A stage outside a simulation (tests, benchmarks) on the ghosted cell array ``F``:
+        ``faces`` stands for the flow stage (``face_force``, ``boxes``, ``request_face_force()``),
+        ``sigma`` [N/m] and ``options`` replace the scene's."""
+        scene = types.SimpleNamespace(surface_tension=sigma, surface=options or SurfaceTensionOptions())
+        context = StageContext(scene=scene, grid=grid, device=device, real=real, dt=None, dt64=None, time=None,
+                               step_count=None)
+        stage = cls.__new__(cls)
+        stage.separable = separable
+        stage.__init__(context, vof=types.SimpleNamespace(F=F), flow=faces)
+        return stage
 
     def step(self) -> None:
         """Smooth F, curvature, add the force into ``flow.face_force`` (launches only)."""

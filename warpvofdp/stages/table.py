@@ -58,6 +58,16 @@ def kinds_for(scene, kinds: tuple[StageKind, ...] = STAGE_KINDS) -> list[StageKi
     return [k for k in kinds if k.wanted(scene)]
 
 
+def with_stage(scene, kind: StageKind, before: str | None = "flow") -> list[StageKind]:
+    """The kinds ``scene`` wants with ``kind`` added, in step order just before the stage
+    ``before`` (appended when the scene has none): a user's own stage in a run, as
+    ``Simulation(scene, device, stages=with_stage(scene, kind))``."""
+    kinds = kinds_for(scene)
+    names = [k.name for k in kinds]
+    kinds.insert(names.index(before) if before in names else len(kinds), kind)
+    return kinds
+
+
 def build_stages(context, kinds: list[StageKind]) -> list:
     """Construct ``kinds`` (in step order) with their needs resolved; returns the stages in step order."""
     by_name = {k.name: k for k in kinds}
