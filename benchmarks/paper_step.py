@@ -63,7 +63,7 @@ def main() -> int:
 
     # 1. captured steps
     t0 = time.perf_counter()
-    sim._capture()
+    sim.capture()
     sim.advance(max(args.warmup, 1))
     wp.synchronize_device(sim.device)
     warm = time.perf_counter() - t0
@@ -122,7 +122,7 @@ def main() -> int:
             for _ in range(args.profile):
                 wp.synchronize_device(sim.device)
                 current[0] = "solver"
-                sim._step()
+                sim.launch_step()
         wp.synchronize_device(sim.device)
         total = (time.perf_counter() - t0) / args.profile
     finally:

@@ -193,7 +193,7 @@ def main() -> None:
     scene, _ = build_scene(load_case(ROOT / "cases" / "duct_flow.py"), overrides)
     sim = Simulation(scene, device)
     with wp.ScopedDevice(device):
-        sim._capture()
+        sim.capture()
         sim.advance(args.steps)
         # one more step, eagerly, keeping the pressure solve's right-hand side
         kept = {}

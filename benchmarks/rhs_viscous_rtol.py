@@ -49,7 +49,7 @@ def arrays(obj):
 
 
 with wp.ScopedDevice(device):
-    sim._capture()
+    sim.capture()
     sim.advance(steps)
     print(f"{steps} steps in {time.time() - t0:.0f} s", flush=True)
     snap = {(id(o), k): a.numpy().copy() for o in (sim, sim.stage("flow")) for k, a in arrays(o).items()}
@@ -77,7 +77,7 @@ with wp.ScopedDevice(device):
 
         flow.pressure_cg.solve = keep
         graph, sim._graph = sim._graph, None
-        sim._step()
+        sim.launch_step()
         sim._graph = graph
         flow.pressure_cg.solve = solve
         for cg, r in zip(flow.viscous_cg, old):

@@ -55,7 +55,7 @@ def main() -> None:
                 scene, _ = build_scene(case, {"resolution": str(n), "normal": normal, "precision": args.precision})
                 sim = Simulation(scene, device)
                 vof = sim.stage("vof")
-                sim._capture()
+                sim.capture()
                 sim.advance(1)
                 sim.read_diagnostics()
                 # replay up to ~T/4 (the sheet forms) in batches that fit the diagnostics buffer

@@ -24,7 +24,7 @@ def run():
     sim = Simulation(scene, "cpu")
     stage = {s.name: s for s in sim.stages}
     x0 = stage["particles"].host_state()["positions"]
-    sim._capture()
+    sim.capture()
     rows = []
     for _ in range(STEPS // 10):
         sim.advance(10)

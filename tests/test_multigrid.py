@@ -321,7 +321,7 @@ def test_capture_replays_the_multigrid_step_bit_identically():
     scene, _ = build_scene(duct, {"resolution": "6", "pressure_preconditioner": "multigrid"})
     eager = Simulation(scene, "cpu", use_graph=False)
     graph = Simulation(scene, "cpu", use_graph=True)
-    graph._capture()
+    graph.capture()
     assert graph._graph is not None
     eager.advance(8)
     graph.advance(8)

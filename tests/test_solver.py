@@ -16,7 +16,7 @@ def test_graph_replay_is_bit_identical_to_eager_launches(viscous):
     scene, _ = build_scene(DUCT, {"resolution": "6", "viscous": viscous})
     eager = Simulation(scene, "cpu", use_graph=False)
     graph = Simulation(scene, "cpu", use_graph=True)
-    graph._capture()
+    graph.capture()
     assert graph._graph is not None
     eager.advance(12)
     graph.advance(12)

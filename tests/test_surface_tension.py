@@ -435,7 +435,7 @@ def test_solver_builds_the_stage_only_with_surface_tension(monkeypatch):
     sim = Simulation(drop_scene(0.0), DEVICE, use_graph=False)
     assert [s.name for s in sim.stages] == ["vof", "flow"]
     launches.clear()
-    sim._step()
+    sim.launch_step()
     ours = ("smoothing_pass", "smoothing_direct", "curvature_kernel", "height_curvature", "fill_height",
             "csf_force", "balanced_force")
     assert launches and not any(k.startswith(ours) for k in launches)

@@ -134,7 +134,8 @@ class Simulation:
         return tuple(names)
 
     # ---- one step, device only --------------------------------------------------------------
-    def _step(self) -> None:
+    def launch_step(self) -> None:
+        """Launch the kernels of one step (what :meth:`capture` records; :meth:`advance` replays)."""
         self.acc.zero_()
         for stage in self.stages:
             stage.velocity_maxima(self.acc)
@@ -153,18 +154,19 @@ class Simulation:
         for stage, column in self._stage_columns:
             stage.record(self.rows, self.row, column)
 
-    def _capture(self) -> None:
+    def capture(self) -> None:
         """Capture one step in a graph, replayed every step (eager launches if capture fails).
 
         On CUDA a CUDA graph (the PCG loops become conditional while nodes); on the
         CPU Warp's API capture, which replays the recorded launches without the
         Python launch overhead (~40 % of a step at 10 x 10 x 25 cells; results
-        are bit-identical to eager launches)."""
+        are bit-identical to eager launches).  :meth:`run` calls it; a benchmark that
+        times steps calls it once, then :meth:`advance`."""
         if not self.use_graph:
             return
         try:
             with wp.ScopedCapture(device=self.device, force_module_load=True) as capture:
-                self._step()
+                self.launch_step()
             self._graph = capture.graph
             logger.info("step captured in a graph on %s", self.device)
         except Exception as exc:  # noqa: BLE001 - any capture failure: run eagerly, say why
@@ -178,7 +180,7 @@ class Simulation:
                 if self._graph is not None:
                     wp.capture_launch(self._graph)
                 else:
-                    self._step()
+                    self.launch_step()
 
     def read_diagnostics(self) -> np.ndarray:
         """Rows written since the last read, shape (n, len(DIAGNOSTIC_NAMES)); resets the buffer (a host sync)."""
@@ -216,7 +218,7 @@ class Simulation:
         start = wallclock.perf_counter()
         if on_output:
             on_output(status)
-        self._capture()
+        self.capture()
         while True:
             # a full batch only where it cannot pass the end or the next field output (dt may
             # grow DT_GROWTH per step): near them the host steps singly, so a snapshot is
