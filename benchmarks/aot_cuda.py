@@ -9,7 +9,7 @@ default PTX target (75), whichever the device's driver will ask for.  The binari
 in ``$WARP_CACHE_PATH/<warp version>/``; carry that folder to the device and set
 ``WARP_CACHE_PATH`` there to it.
 
-    WARP_CACHE_PATH=.wcache python benchmarks/aot_cuda.py -- -m warpvofdp cases/single_bubble.py \
+    WARP_CACHE_PATH=.wcache python benchmarks/aot_cuda.py -- -m warpvofdp cases/single_bubble.py \\
         --device cpu --set resolution=4 --end-time 1e-3 --no-rrd --quiet
     WARP_CACHE_PATH=.wcache python benchmarks/aot_cuda.py -- benchmarks/poisson.py --device cpu --sizes 8
 
@@ -25,6 +25,7 @@ import sys
 
 def install(arch: int, ptx_arch: int = 75) -> set:
     import warp as wp
+    # Warp's internal Module class: no public hook runs on every module's load, and this needs one
     from warp._src import context
 
     done: set = set()
@@ -48,14 +49,14 @@ def install(arch: int, ptx_arch: int = 75) -> set:
 
 def main() -> int:
     argv = sys.argv[1:]
-    if "--" not in argv:
-        print(__doc__)
-        return 2
-    split = argv.index("--")
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--arch", type=int, default=90)
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+                                     usage="%(prog)s [-h] [--arch ARCH] -- (-m module | script) [args ...]")
+    parser.add_argument("--arch", type=int, default=90, help="CUDA arch of the CUBIN (90: H100/H200)")
+    split = argv.index("--") if "--" in argv else len(argv)
     args = parser.parse_args(argv[:split])
     command = argv[split + 1:]
+    if not command or (command[0] == "-m" and len(command) < 2):
+        parser.error("give the command after --: -m module args, or script args")
     done = install(args.arch)
     try:
         if command[0] == "-m":

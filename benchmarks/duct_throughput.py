@@ -10,13 +10,9 @@ measured in one invocation, on one device.
 import argparse
 import json
 import pathlib
-import sys
 import tempfile
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from warpvofdp.drivers.run import run_case  # noqa: E402
+ROOT = pathlib.Path(__file__).resolve().parents[1]    # the repository (cases/, benchmarks/results/)
 
 
 def main() -> None:
@@ -28,6 +24,8 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
     ap.add_argument("--tag", default=None)
     args = ap.parse_args()
+    from warpvofdp.drivers.run import run_case
+
     extra = dict(s.split("=", 1) for s in args.set)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:

@@ -16,17 +16,15 @@ from __future__ import annotations
 
 import argparse
 import pathlib
-import sys
 
 import numpy as np
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+ROOT = pathlib.Path(__file__).resolve().parents[1]    # the repository (cases/)
 
 
 def census(stage, tol: float, radius: float) -> dict:
     """The failure census of the stage's current curvature (see the module docstring)."""
-    from kernels.smoothing import NO_CURVATURE
+    from warpvofdp.kernels.smoothing import NO_CURVATURE
     no_curvature = float(NO_CURVATURE.val if hasattr(NO_CURVATURE, "val") else NO_CURVATURE)
     F = stage.F.numpy()[1:-1, 1:-1, 1:-1]
     kappa = stage.curvature.numpy()[1:-1, 1:-1, 1:-1]

@@ -27,13 +27,11 @@ import argparse
 import json
 import math
 import pathlib
-import sys
 import time
 
 import numpy as np
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+ROOT = pathlib.Path(__file__).resolve().parents[1]    # the repository (cases/)
 
 PAPER_RE = 40.0
 END_TIME = 0.12                  # [s] the window 0.05-0.10 s and two bins after it
@@ -48,7 +46,7 @@ _FLUIDS = {"diameter": "0.01", "mu_liquid": "0.0463254463962762", "mu_gas": "0.0
 #: key -> (what changes, case, overrides)
 VARIANTS = {
     "csf20": ("the paper's set-up (20 cells/d, CSF, Youngs, float32, dt 5e-5 s)", COAL, {}),
-    "csf20_f64": ("float64", COAL, {"precision": "float64"}),
+    "csf20_f64": ("float64", COAL, {"numerics.precision": "float64"}),
     "csf20_myc": ("MYC normal", COAL, {"normal": "myc"}),
     "csf30": ("30 cells/d, adaptive dt", COAL, {"resolution": "30", "dt": "0"}),
     "csf40": ("40 cells/d, adaptive dt", COAL, {"resolution": "40", "dt": "0"}),

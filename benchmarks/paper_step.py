@@ -25,14 +25,9 @@ import argparse
 import collections
 import json
 import pathlib
-import sys
 import time
 
-import numpy as np
-import warp as wp
-
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+ROOT = pathlib.Path(__file__).resolve().parents[1]    # the repository (cases/)
 
 
 def main() -> int:
@@ -45,6 +40,7 @@ def main() -> int:
     ap.add_argument("--profile", type=int, default=5)
     ap.add_argument("--json", type=pathlib.Path, default=None)
     args = ap.parse_args()
+    import warp as wp
     wp.config.quiet = True
     wp.init()
     from warpvofdp.scene.params import parse_assignments
@@ -56,8 +52,7 @@ def main() -> int:
     t0 = time.perf_counter()
     sim = Simulation(scene, args.device)
     setup = time.perf_counter() - t0
-    stages = {s.name: s for s in sim.stages}
-    n_particles = stages["particles"].count if "particles" in stages else 0
+    n_particles = sim.stage("particles").count if sim.has_stage("particles") else 0
     print(f"{scene.name}: {' x '.join(map(str, scene.domain.cells))} cells, {n_particles} particles, "
           f"{args.device}; set-up {setup:.1f} s")
 
@@ -103,14 +98,14 @@ def main() -> int:
 
     # the parts (inner first; an outer part's time includes its inner parts, subtracted below)
     inner = {}
-    if "particles" in stages:
-        pa = stages["particles"]
+    if sim.has_stage("particles"):
+        pa = sim.stage("particles")
         pa.velocity_update = timed("particles: fluid forces + implicit update", pa.velocity_update)
         pa.move = timed("particles: collisions (hash grid, candidates, event rounds, drift)", pa.move)
         inner["particles"] = ["particles: fluid forces + implicit update",
                               "particles: collisions (hash grid, candidates, event rounds, drift)"]
-    if "flow" in stages:
-        fl = stages["flow"]
+    if sim.has_stage("flow"):
+        fl = sim.stage("flow")
         fl.pressure_cg.solve = timed("flow: pressure solve (MG-PCG)", fl.pressure_cg.solve)
         inner["flow"] = ["flow: pressure solve (MG-PCG)"]
     for s in sim.stages:

@@ -34,12 +34,9 @@ import time
 import numpy as np
 import warp as wp
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
-
-from warpvofdp.scene.particles import (CollisionNumerics, CollisionParameters, ParticleSet, RandomParticles,  # noqa: E402
-                                      Species)
-from warpvofdp.stages.particles import ParticleStage  # noqa: E402
-from warpvofdp.scene import Domain  # noqa: E402
+from warpvofdp.scene import Domain
+from warpvofdp.scene.particles import CollisionNumerics, CollisionParameters, ParticleSet, RandomParticles, Species
+from warpvofdp.stages.particles import ParticleStage
 
 
 def enskog_frequency(phi: float, d: float, temperature: float) -> float:

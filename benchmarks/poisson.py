@@ -1,7 +1,7 @@
 """Pressure Poisson solves with each preconditioner: iterations and time, sphere of density ratio 1..1000.
 
     python benchmarks/poisson.py --device cpu
-    python benchmarks/poisson.py --device cuda --sizes 64 128 256 --duct-resolution 40 \
+    python benchmarks/poisson.py --device cuda --sizes 64 128 256 --duct-resolution 40 \\
         --out benchmarks/results/poisson_gpu_h100.md
 
 The problem: a unit box of n^3 cells, density 1000 kg/m^3 with a sphere (radius 0.3, centre
@@ -27,25 +27,22 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import math
 import pathlib
 import sys
 import tempfile
 import time
 
 import numpy as np
+import warp as wp
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from warpvofdp.grid import Grid
+from warpvofdp.scene import Boundaries, Domain, Fluid, Outflow, Scene, TimeControl
+from warpvofdp.simulation import resolve_device
+from warpvofdp.solvers.linear import ConjugateGradient
+from warpvofdp.solvers.pressure import PRESSURE_PRECONDITIONERS, PoissonOperator, make_pressure_preconditioner
+from warpvofdp.stages.flow import BoundaryData
 
-import warp as wp  # noqa: E402
-
-from warpvofdp.stages.flow import BoundaryData  # noqa: E402
-from warpvofdp.grid import Grid  # noqa: E402
-from warpvofdp.solvers.linear import ConjugateGradient  # noqa: E402
-from warpvofdp.solvers.pressure import PRESSURE_PRECONDITIONERS, PoissonOperator, make_pressure_preconditioner  # noqa: E402
-from warpvofdp.scene import Boundaries, Domain, Fluid, Outflow, Scene, TimeControl  # noqa: E402
-from warpvofdp.simulation import resolve_device  # noqa: E402
+ROOT = pathlib.Path(__file__).resolve().parents[1]    # the repository (cases/)
 
 CENTRE, RADIUS, RHO_LIQUID = (0.47, 0.53, 0.45), 0.3, 1000.0
 
@@ -136,7 +133,8 @@ def run_duct(resolution, name, device, precision):
 
     with tempfile.TemporaryDirectory() as tmp:
         s = run_case(str(ROOT / "cases" / "duct_flow.py"),
-                     {"resolution": str(resolution), "pressure_preconditioner": name, "precision": precision},
+                     {"resolution": str(resolution), "numerics.pressure_preconditioner": name,
+                      "numerics.precision": precision},
                      pathlib.Path(tmp) / name, device=device, rrd=False)
     return {"preconditioner": name, "resolution": resolution, "steps": s["steps"],
             "mean_pressure_iterations": s["mean_pressure_iterations"], "wall_time_s": s["wall_time_s"],

@@ -11,20 +11,15 @@ captured graph (how the solver runs it) and eagerly.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import warp as wp
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-
-from fraction_fields import ball_fraction  # noqa: E402
-from warpvofdp.grid import Grid  # noqa: E402
-from warpvofdp.scene.surface import SurfaceTensionOptions  # noqa: E402
-from warpvofdp.stages.surface_tension import SurfaceTension  # noqa: E402
+from warpvofdp.grid import Grid
+from warpvofdp.scene.shapes import Sphere, liquid_fraction
+from warpvofdp.scene.surface import SurfaceTensionOptions
+from warpvofdp.stages.surface_tension import SurfaceTension
 
 
 class _Faces:
@@ -39,6 +34,13 @@ class _Faces:
         return self.face_force
 
 
+def drop_fraction(grid, centre, radius) -> np.ndarray:
+    """Ghosted liquid fraction of a drop (liquid inside the sphere, gas outside; ghosts zero)."""
+    F = np.zeros(tuple(n + 2 for n in grid.cells))
+    F[1:-1, 1:-1, 1:-1] = 1.0 - liquid_fraction((Sphere(centre, radius),), grid.cells, grid.lengths)
+    return F
+
+
 def timed(fn, repeat, device):
     fn()
     wp.synchronize_device(device)
@@ -50,7 +52,7 @@ def timed(fn, repeat, device):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--cells", type=int, default=64)
     ap.add_argument("--repeat", type=int, default=50)
@@ -61,8 +63,7 @@ def main() -> None:
     real = wp.float32 if a.precision == "float32" else wp.float64
     n = a.cells
     grid = Grid((n, n, n), (1.0, 1.0, 1.0))
-    F = wp.array(ball_fraction(grid.cells, grid.spacing, (0.5 + 0.013, 0.5 - 0.007, 0.5), 0.25), dtype=real,
-                 device=a.device)
+    F = wp.array(drop_fraction(grid, (0.5 + 0.013, 0.5 - 0.007, 0.5), 0.25), dtype=real, device=a.device)
     print(f"device {a.device}, {n}^3 cells, {a.precision}, h = {a.width} dx")
     for force in ("csf", "balanced"):
         for separable in (True, False):
@@ -70,6 +71,7 @@ def main() -> None:
                                            SurfaceTensionOptions(surface_force=force, smoothing_width=a.width),
                                            real=real, device=a.device, separable=separable)
             groups = {"smoothing": [], "curvature": [], "force": []}
+            # the stage's launch list (private): no public way to time its kernel groups apart
             for launch in st._launches:
                 key = launch[0].key
                 g = "smoothing" if "smooth" in key else ("force" if "force" in key else "curvature")

@@ -14,18 +14,16 @@ Compare ratios measured in one invocation, on one device.
 import argparse
 import json
 import pathlib
-import sys
 import time
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import numpy as np
+import warp as wp
 
-import numpy as np  # noqa: E402
-import warp as wp  # noqa: E402
+from warpvofdp.drivers.run import build_scene, load_case
+from warpvofdp.simulation import Simulation, resolve_device
+from warpvofdp.stages.vof import VOFStage
 
-from warpvofdp.drivers.run import build_scene, load_case  # noqa: E402
-from warpvofdp.simulation import Simulation, resolve_device  # noqa: E402
-from warpvofdp.stages.vof import VOFStage  # noqa: E402
+ROOT = pathlib.Path(__file__).resolve().parents[1]    # the repository (cases/)
 
 
 def timed(fn, device, reps):
@@ -52,7 +50,8 @@ def main() -> None:
             result = {}
             for layout in ("recompute", "faces"):
                 VOFStage.face_fluxes = layout == "faces"
-                scene, _ = build_scene(case, {"resolution": str(n), "normal": normal, "precision": args.precision})
+                scene, _ = build_scene(case, {"resolution": str(n), "normal": normal,
+                                              "numerics.precision": args.precision})
                 sim = Simulation(scene, device)
                 vof = sim.stage("vof")
                 sim.capture()

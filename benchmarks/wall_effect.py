@@ -21,11 +21,9 @@ from __future__ import annotations
 import argparse
 import json
 import pathlib
-import sys
 import time
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+ROOT = pathlib.Path(__file__).resolve().parents[1]    # the repository (cases/)
 
 GRACE_RE = 60.0     # the paper's reading of Grace's diagram for case a
 PAPER_RE = 46.0     # the paper's result in the 0.04 m column

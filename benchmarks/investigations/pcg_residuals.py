@@ -1,11 +1,13 @@
 """Per-iteration residuals of one pressure solve of the duct, for each preconditioner and precision.
 
-    python benchmarks/pcg_residuals.py --device cpu --resolution 40 --steps 40
-    python benchmarks/pcg_residuals.py --device cuda --resolution 40 --steps 40 --out gpu_residuals.json
+Uses ConjugateGradient internals on purpose: it traces single iterations.
 
-Runs the duct case (float32 unless --set precision=float64) for --steps steps, keeps the right-hand
-side of the next step's pressure solve, and solves that one system again with every preconditioner
-of --preconditioners, in the run's precision and in float64 (same right-hand side, rounded from
+    python benchmarks/investigations/pcg_residuals.py --device cpu --resolution 40 --steps 40
+    python benchmarks/investigations/pcg_residuals.py --device cuda --resolution 40 --steps 40 --out gpu_residuals.json
+
+Runs the duct case (float32 unless --set numerics.precision=float64) for --steps steps, keeps the
+right-hand side of the next step's pressure solve, and solves that one system again with every
+preconditioner of --preconditioners, in the run's precision and in float64 (same right-hand side, rounded from
 the run's precision), printing per iteration the recursively updated relative residual the PCG
 stops on (||r_k|| / ||r_0||) and the true one (||b - A x_k|| / ||b||).  Then it repeats each
 solve --perturb times with the right-hand side perturbed in its last bits (relative 2^-23, a
@@ -22,8 +24,8 @@ modes odd in x or y (the slowest for Jacobi after the slab averages) are absent:
 40 x 40 x 100.  A run on multigrid (the default), whose red-black V-cycle is not mirror symmetric,
 leaves 12 % of the norm odd in x and as much odd in y, and slab needs 162 (93 for the symmetric
 part: --symmetrise solves that instead).  That share is float32 rounding of the run's state, no
-longer mirror symmetric once the fields are not: the same run in float64 (--set precision=float64)
-leaves 1.2e-6 odd, and slab needs 92.  --save-rhs keeps the right-hand side (.npy).
+longer mirror symmetric once the fields are not: the same run in float64
+(--set numerics.precision=float64) leaves 1.2e-6 odd, and slab needs 92.  --save-rhs keeps the right-hand side (.npy).
 
 This is a diagnostic: it syncs the host every iteration.
 """
@@ -33,20 +35,17 @@ import argparse
 import json
 import logging
 import pathlib
-import sys
 
 import numpy as np
+import warp as wp
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from warpvofdp.drivers.run import build_scene, load_case
+from warpvofdp.simulation import Simulation, resolve_device
+from warpvofdp.solvers.linear import ConjugateGradient
+from warpvofdp.solvers.pressure import PRESSURE_PRECONDITIONERS, PoissonOperator, make_pressure_preconditioner
+from warpvofdp.stages.flow import BoundaryData
 
-import warp as wp  # noqa: E402
-
-from warpvofdp.stages.flow import BoundaryData  # noqa: E402
-from warpvofdp.solvers.linear import ConjugateGradient  # noqa: E402
-from warpvofdp.solvers.pressure import PRESSURE_PRECONDITIONERS, PoissonOperator, make_pressure_preconditioner  # noqa: E402
-from warpvofdp.drivers.run import build_scene, load_case  # noqa: E402
-from warpvofdp.simulation import Simulation, resolve_device  # noqa: E402
+ROOT = pathlib.Path(__file__).resolve().parents[2]    # the repository (cases/)
 
 
 def interior(a):
@@ -178,7 +177,8 @@ def main() -> None:
     else:
         wp.config.quiet = True
     if args.no_fma:
-        # a diagnostic switch: every module made from here on compiles with fuse_fp=False
+        # a diagnostic switch: every module made from here on compiles with fuse_fp=False (Warp's
+        # internal Module class: wp.set_module_options sets one module's options, not every module's)
         from warp._src import context
 
         module_init = context.Module.__init__
@@ -204,9 +204,7 @@ def main() -> None:
             solve(x)
 
         sim.stage("flow").pressure_cg.solve = keep
-        graph, sim._graph = sim._graph, None
-        sim.advance(1)
-        sim._graph = graph
+        sim.launch_step()
         sim.stage("flow").pressure_cg.solve = solve
         run_iterations = sim.stage("flow").pressure_cg.result()[0]
         b = kept["b"]
