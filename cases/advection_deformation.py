@@ -29,6 +29,9 @@ from warpvofdp.scene.prescribed import PrescribedFlow
 from warpvofdp.scene import Domain, Fluid, Numerics, OutputControl, Scene, TimeControl
 from warpvofdp.scene.shapes import Sphere, VOFOptions
 
+#: the parameter `python -m warpvofdp study` refines (its description says what it counts)
+STUDY_PARAMETER = "resolution"
+
 PARAMETERS = (
     Param("resolution", 32, "cells", "cells along each side of the unit cube", int, minimum=2),
     Param("normal", "youngs", "-", "interface normal: youngs (the paper, eq 10) or myc (mixed Youngs-centred)", str,
@@ -39,8 +42,6 @@ PARAMETERS = (
     Param("radius", 0.15, "m", "sphere radius", minimum=0.0, exclusive_minimum=True, maximum=0.35),
     Param("sweep_order", "alternate", "-", "split sweeps: alternate (xyz, zyx) or cyclic (xyz, yzx, zxy)", str,
           choices=("alternate", "cyclic")),
-    Param("precision", "float32", "-", "floating-point type of F and the velocities", str,
-          choices=("float32", "float64")),
     Param("field_interval", 0.0, "s", "time between field snapshots; 0: first and last only", minimum=0.0),
 )
 
@@ -56,7 +57,7 @@ def build(p) -> Scene:
         vof=VOFOptions(normal=p.normal, sweep_order=p.sweep_order),
         prescribed_flow=PrescribedFlow("enright_deformation", period=p.period),
         time=TimeControl(end_time=p.period, cfl=p.courant),
-        numerics=Numerics(precision=p.precision),
+        numerics=Numerics(),
         output=OutputControl(field_interval=p.field_interval or None, sync_interval=20),
     )
 

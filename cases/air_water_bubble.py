@@ -38,6 +38,9 @@ from warpvofdp.scene.surface import SurfaceTensionOptions
 
 logger = logging.getLogger(__name__)
 
+#: the parameter `python -m warpvofdp study` refines (its description says what it counts)
+STUDY_PARAMETER = "resolution"
+
 PARAMETERS = (
     Param("resolution", 10, "cells", "cells per bubble diameter", int, minimum=2),
     Param("diameter", 3e-3, "m", "bubble diameter d", minimum=0.0, exclusive_minimum=True),
@@ -55,7 +58,6 @@ PARAMETERS = (
     Param("viscous", "explicit", "-", "viscous stress: explicit (paper) or implicit (backward Euler)", str,
           choices=("explicit", "implicit")),
     Param("cfl", 0.5, "-", "convective Courant number", minimum=0.0, exclusive_minimum=True, maximum=0.5),
-    Param("precision", "float32", "-", "floating-point type of the fields", str, choices=("float32", "float64")),
     Param("field_interval", 0.02, "s", "time between field snapshots; 0: first and last only", minimum=0.0),
 )
 
@@ -86,7 +88,7 @@ def build(p) -> Scene:
         boundaries=Boundaries(*(FreeSlip() for _ in range(6))),
         gravity=(0.0, 0.0, -G),
         time=TimeControl(end_time=p.end_time, cfl=p.cfl, viscous=p.viscous),
-        numerics=Numerics(precision=p.precision),
+        numerics=Numerics(),
         output=OutputControl(field_interval=p.field_interval or None, sync_interval=20),
     )
 

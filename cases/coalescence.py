@@ -70,6 +70,9 @@ UPPER = (0.020, 0.020, 0.025)      # [m] the leading bubble's centre in every la
 LAYOUTS = {"coaxial": 0.0, "oblique": 1.6, "leading": None}
 LENGTHS = (0.04, 0.04, 0.08)       # [m] the column
 
+#: the parameter `python -m warpvofdp study` refines (its description says what it counts)
+STUDY_PARAMETER = "resolution"
+
 PARAMETERS = (
     Param("layout", "coaxial", "-", "coaxial (Fig 7), oblique (Fig 8) or leading (the upper bubble alone)", str,
           choices=tuple(LAYOUTS)),
@@ -94,9 +97,6 @@ PARAMETERS = (
     Param("surface_force", "csf", "-", "csf (the paper, eq 8) or balanced (height functions)", str,
           choices=("csf", "balanced")),
     Param("normal", "youngs", "-", "PLIC normal: youngs (the paper, eq 10) or myc", str, choices=("youngs", "myc")),
-    Param("precision", "float32", "-", "floating-point type of the fields", str, choices=("float32", "float64")),
-    Param("pressure_rtol", 1e-6, "-", "relative residual reduction of the pressure solve", minimum=0.0,
-          exclusive_minimum=True, maximum=0.1),
     Param("field_interval", 0.05, "s", "time between field snapshots; 0: first and last only", minimum=0.0),
     Param("sync_interval", 20, "steps", "steps between diagnostics syncs (bubble table rows)", int, minimum=1),
 ) + suspension.PARAMETERS   # particles, particle_diameter, particle_density, suspension_height, particle_seed
@@ -142,7 +142,7 @@ def make_scene(p, **extra) -> Scene:
         boundaries=Boundaries(*(FreeSlip() for _ in range(6))),
         gravity=(0.0, 0.0, -p.gravity),
         time=TimeControl(end_time=p.end_time, dt=p.dt or None, cfl=p.cfl, viscous=p.viscous),
-        numerics=Numerics(precision=p.precision, pressure_rtol=p.pressure_rtol),
+        numerics=Numerics(),
         output=OutputControl(field_interval=p.field_interval or None, sync_interval=p.sync_interval),
         **extra,
     )

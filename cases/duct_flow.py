@@ -18,6 +18,9 @@ from warpvofdp.scene.params import Param
 from warpvofdp.scene import (Boundaries, Domain, Fluid, Inflow, Numerics, OutputControl, Outflow, Scene,
                              TimeControl, Wall)
 
+#: the parameter `python -m warpvofdp study` refines (its description says what it counts)
+STUDY_PARAMETER = "resolution"
+
 PARAMETERS = (
     Param("resolution", 40, "cells", "cells across the duct; 2.5x as many along it", int, minimum=2),
     Param("width", 0.02, "m", "side of the square cross-section (2a)", minimum=0.0, exclusive_minimum=True),
@@ -33,11 +36,6 @@ PARAMETERS = (
           exclusive_minimum=True),
     Param("cfl", 0.5, "-", "convective Courant number of the adaptive time step", minimum=0.0,
           exclusive_minimum=True, maximum=1.0),
-    Param("precision", "float32", "-", "floating-point type of the fields", str, choices=("float32", "float64")),
-    Param("pressure_rtol", 1e-6, "-", "relative residual reduction of the pressure solve", minimum=0.0,
-          exclusive_minimum=True, maximum=0.1),
-    Param("pressure_preconditioner", "multigrid", "-", "pressure PCG preconditioner: multigrid, slab or jacobi", str,
-          choices=("multigrid", "slab", "jacobi")),
     Param("wall_closure", "second_order", "-", "no-slip treatment: second_order or linear_ghost (the classic)", str,
           choices=("second_order", "linear_ghost")),
     Param("field_interval", 0.0, "s", "time between field snapshots; 0: first and last only", minimum=0.0),
@@ -55,8 +53,7 @@ def build(p) -> Scene:
         boundaries=Boundaries(x_lo=Wall(), x_hi=Wall(), y_lo=Wall(), y_hi=Wall(),
                               z_lo=Inflow((0.0, 0.0, p.inflow_velocity)), z_hi=Outflow(pressure=0.0)),
         time=TimeControl(end_time=p.end_time, cfl=p.cfl, viscous=p.viscous, steady_tol=p.steady_tol),
-        numerics=Numerics(precision=p.precision, pressure_rtol=p.pressure_rtol, wall_closure=p.wall_closure,
-                          pressure_preconditioner=p.pressure_preconditioner),
+        numerics=Numerics(wall_closure=p.wall_closure),
         output=OutputControl(field_interval=p.field_interval or None, sync_interval=20),
     )
 

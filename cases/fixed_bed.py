@@ -36,7 +36,7 @@ Gaussian of that full width at half maximum (``Coupling.mapping_filter_width``, 
 
 Fixed particles: their density and collision parameters play no part; the fluid forces of
 eq. 6 include lift and virtual mass (the paper's C_L = C_VM = 0.5), zero at the steady state
-of a uniform flow.  float32 (``--set precision=float64`` for the double run).
+of a uniform flow.  float32 (``--set numerics.precision=float64`` for the double run).
 """
 import math
 
@@ -50,6 +50,9 @@ from warpvofdp.scene import (Boundaries, Domain, FreeSlip, Fluid, Inflow, Numeri
 
 PAPER_ERGUN = 20335.0      # Pa/m, the paper's Ergun value
 PAPER_COMPUTED = 19273.0   # Pa/m, the paper's computed gradient on 10 x 10 x 50 cells
+
+#: the parameter `python -m warpvofdp study` refines (its description says what it counts)
+STUDY_PARAMETER = "resolution"
 
 PARAMETERS = (
     Param("resolution", 10, "cells", "cells across the column; 5x as many along it", int, minimum=2),
@@ -72,7 +75,6 @@ PARAMETERS = (
     Param("cfl", 0.5, "-", "convective Courant number", minimum=0.0, exclusive_minimum=True, maximum=1.0),
     Param("mapping_filter_width", 0.0, "m", "FWHM of the Gaussian filter of the mapped particle volume and force "
           "(Capecelatro & Desjardins 2013; e.g. 3 d_p); 0: the paper's trilinear mapping alone", minimum=0.0),
-    Param("precision", "float32", "-", "floating-point type of the fields", str, choices=("float32", "float64")),
     Param("field_interval", 0.0, "s", "time between field snapshots; 0: first and last only", minimum=0.0),
 )
 
@@ -110,7 +112,7 @@ def build(p) -> Scene:
                               z_lo=Inflow((0.0, 0.0, p.superficial_velocity)), z_hi=Outflow(pressure=0.0)),
         particles=particles,
         time=TimeControl(end_time=p.end_time, cfl=p.cfl, viscous="implicit", steady_tol=p.steady_tol or None),
-        numerics=Numerics(precision=p.precision),
+        numerics=Numerics(),
         output=OutputControl(field_interval=p.field_interval or None, sync_interval=20),
     )
 

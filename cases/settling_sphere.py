@@ -38,6 +38,9 @@ from warpvofdp.scene.particles import ExplicitParticles, ForceModel, ParticleSet
 from warpvofdp.scene.coupling import Coupling
 from warpvofdp.scene import Boundaries, Domain, FreeSlip, Fluid, Numerics, OutputControl, Scene, TimeControl
 
+#: the parameter `python -m warpvofdp study` refines (its description says what it counts)
+STUDY_PARAMETER = "resolution"
+
 PARAMETERS = (
     Param("resolution", 16, "cells", "cells across the box (twice as many in height)", int, minimum=2),
     Param("cell_ratio", 4.0, "-", "cell size over the particle diameter, Delta/d_p", minimum=0.0,
@@ -54,7 +57,6 @@ PARAMETERS = (
     Param("dt_per_tau", 0.05, "-", "largest time step in relaxation times tau_p = (m + m_a)/K(v_t)", minimum=0.0,
           exclusive_minimum=True),
     Param("cfl", 0.3, "-", "convective Courant number", minimum=0.0, exclusive_minimum=True, maximum=1.0),
-    Param("precision", "float32", "-", "floating-point type of the fields", str, choices=("float32", "float64")),
     Param("field_interval", 0.0, "s", "time between snapshots; 0: first and last only", minimum=0.0),
 )
 
@@ -130,7 +132,7 @@ def build(p) -> Scene:
         particles=particles,
         time=TimeControl(end_time=p.end_time, cfl=p.cfl, dt_max=p.dt_per_tau * relaxation_time(p),
                          viscous="implicit"),
-        numerics=Numerics(precision=p.precision),
+        numerics=Numerics(),
         output=OutputControl(field_interval=p.field_interval or None, sync_interval=2),
     )
 

@@ -67,6 +67,9 @@ logger = logging.getLogger(__name__)
 PAPER_REYNOLDS = 46.0   # computed by the paper on 40 x 40 x 100 (Grace's diagram: ~60)
 WINDOW = (0.15, 0.25)   # [s] terminal-velocity window of the reynolds metric
 
+#: the parameter `python -m warpvofdp study` refines (its description says what it counts)
+STUDY_PARAMETER = "resolution"
+
 PARAMETERS = (
     Param("resolution", 20, "cells", "cells per bubble diameter (paper: 20, dx = 1 mm)", int, minimum=2),
     Param("end_time", 0.3, "s", "simulated time", minimum=0.0, exclusive_minimum=True),
@@ -98,9 +101,6 @@ PARAMETERS = (
     Param("normal", "youngs", "-", "PLIC normal: youngs (the paper, eq 10) or myc", str, choices=("youngs", "myc")),
     Param("viscosity_average", "harmonic", "-", "mixture viscosity: harmonic (eq 5) or linear", str,
           choices=("harmonic", "linear")),
-    Param("precision", "float32", "-", "floating-point type of the fields", str, choices=("float32", "float64")),
-    Param("pressure_rtol", 1e-6, "-", "relative residual reduction of the pressure solve", minimum=0.0,
-          exclusive_minimum=True, maximum=0.1),
     Param("field_interval", 0.05, "s", "time between field snapshots; 0: first and last only", minimum=0.0),
     Param("sync_interval", 20, "steps", "steps between diagnostics syncs (bubble table rows)", int, minimum=1),
 ) + suspension.PARAMETERS   # particles, particle_diameter, particle_density, suspension_height, particle_seed
@@ -139,7 +139,7 @@ def make_scene(p, name: str = "single_bubble", **extra) -> Scene:
         gravity=(0.0, 0.0, -p.gravity),
         time=TimeControl(end_time=p.end_time, dt=p.dt or None, cfl=p.cfl, viscous=p.viscous,
                          dt_max=p.capillary_safety * capillary_limit(p)),
-        numerics=Numerics(precision=p.precision, pressure_rtol=p.pressure_rtol),
+        numerics=Numerics(),
         output=OutputControl(field_interval=p.field_interval or None, sync_interval=p.sync_interval),
         **extra,
     )

@@ -42,6 +42,9 @@ from warpvofdp.scene import Boundaries, Domain, FreeSlip, Fluid, Numerics, Outpu
 from warpvofdp.scene.shapes import Box, Cylinder, Sphere
 from warpvofdp.scene.surface import SurfaceTensionOptions
 
+#: the parameter `python -m warpvofdp study` refines (its description says what it counts)
+STUDY_PARAMETER = "resolution"
+
 PARAMETERS = (
     Param("resolution", 8, "cells", "cells per drop radius R", int, minimum=2),
     Param("surface_force", "csf", "-", "csf (the paper, eq 8) or balanced (height functions)", str,
@@ -65,10 +68,7 @@ PARAMETERS = (
     Param("smoothing_width", 2.0, "cells", "h / dx of the smoothing kernel", minimum=1.0, maximum=8.0),
     Param("capillary_safety", 1.0, "-", "dt_max as a fraction of the capillary limit", minimum=0.0,
           exclusive_minimum=True, maximum=1.0),
-    Param("precision", "float64", "-", "floating-point type of the fields", str, choices=("float32", "float64")),
     Param("cfl", 0.5, "-", "convective Courant number", minimum=0.0, exclusive_minimum=True, maximum=0.5),
-    Param("pressure_rtol", 1e-9, "-", "relative residual reduction of the pressure solve", minimum=0.0,
-          exclusive_minimum=True, maximum=0.1),
     Param("field_interval", 0.0, "s", "time between field snapshots; 0: first and last only", minimum=0.0),
 )
 
@@ -128,7 +128,7 @@ def build(p) -> Scene:
         boundaries=Boundaries(*(FreeSlip() for _ in range(6))),
         time=TimeControl(end_time=p.viscous_times * viscous_time(p), cfl=p.cfl, viscous="implicit",
                          dt_max=p.capillary_safety * capillary_limit(p, lengths, cells, gas)),
-        numerics=Numerics(precision=p.precision, pressure_rtol=p.pressure_rtol),
+        numerics=Numerics(precision="float64", pressure_rtol=1e-9),
         output=OutputControl(field_interval=p.field_interval or None, sync_interval=50),
     )
 

@@ -38,7 +38,8 @@ particle inside a bubble feels the gas), slip w = u - v:
   eps -> 1):
 
   * eps < 0.8, Ergun (eq 7a): ``K = V [150 (1 - eps) mu / (eps d^2) + 1.75 rho |w| / d]``;
-  * eps >= 0.8, Wen & Yu (eq 7b): ``K = (3/4) V C_d rho |w| eps^-2.65 / d`` with
+  * eps >= 0.8, Wen & Yu (eq 7b): ``K = (3/4) V C_d eps rho |w| eps^-2.65 / d``
+    (= ``(3/4) V C_d rho |w| eps^-1.65 / d``, the code's Newton branch) with
     the Schiller-Naumann single-sphere ``C_d = 24/Re (1 + 0.15 Re^0.687)``
     (Re < 1000), 0.44 above, and ``Re = eps rho |w| d / mu`` (the
     superficial slip, as usual with Wen & Yu); then

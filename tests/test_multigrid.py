@@ -280,10 +280,12 @@ def smooth_rhs(grid):
 
 @pytest.mark.parametrize("light", [True, False], ids=["bubble", "drop"])
 def test_iterations_flat_in_grid_size_at_ratio_1000(light, record_property):
-    """MG-PCG to rtol 1e-6 on a sphere of density ratio 1000 with walls and an outflow face:
-    at most 15 iterations (the issue's target), and 32^3 within 1.5 times 16^3.  Measured:
-    bubble 9 and 10, drop 7 and 8.  Plain Jacobi-PCG needs ~20 times as many and doubles with
-    the grid, so neither bound passes by accident."""
+    """MG-PCG to rtol 1e-6 on a sphere of density ratio 1000 with walls and an outflow face,
+    32^3 within 1.5 times 16^3.  The bounds are the counts measured on the CPU (float64, so
+    deterministic): bubble 9 and 10, drop 7 and 8.  A cycle that skips one smoothing colour
+    needs 11 and 13 (bubble), 8 and 10 (drop), so a weaker cycle fails here; plain Jacobi-PCG
+    needs ~20 times as many and doubles with the grid."""
+    measured = {True: (9, 10), False: (7, 8)}[light]
     counts = []
     for n in (16, 32):
         cells = (n, n, n)
@@ -291,34 +293,61 @@ def test_iterations_flat_in_grid_size_at_ratio_1000(light, record_property):
         s = build(cells, OUTFLOW_TOP, sphere_rho(g, 1000.0, light))
         counts.append(pcg_iterations(s, smooth_rhs(g))[0])
     record_property("iterations", counts)
-    assert max(counts) <= 15
+    assert all(c <= m for c, m in zip(counts, measured)), (counts, measured)
     assert counts[1] <= 1.5 * counts[0]
 
 
-@pytest.mark.parametrize("cells,lengths,bounds", [((40, 40, 100), (0.02, 0.02, 1.0), OUTFLOW_TOP),
-                                                  ((40, 40, 100), (0.02, 0.02, 1.0), Boundaries()),
-                                                  ((30, 18, 45), (1.0, 0.6, 1.5), TWO_OUTFLOWS)],
+@pytest.mark.parametrize("cells,lengths,bounds,measured", [((40, 40, 100), (0.02, 0.02, 1.0), OUTFLOW_TOP, 7),
+                                                           ((40, 40, 100), (0.02, 0.02, 1.0), Boundaries(), 6),
+                                                           ((30, 18, 45), (1.0, 0.6, 1.5), TWO_OUTFLOWS, 7)],
                          ids=["duct", "duct-closed", "odd"])
-def test_non_power_of_two_grids(cells, lengths, bounds, record_property):
+def test_non_power_of_two_grids(cells, lengths, bounds, measured, record_property):
     """The duct's 40 x 40 x 100 cells (semi-coarsened: 8 levels down to 1 x 1 x 25), closed too
     (singular), and an odd-sized box: float32, rtol 1e-6, uniform density, smooth right-hand
-    side.  Measured 5 to 7 iterations; the slab preconditioner needs ~100 for the duct and
-    Jacobi several hundred, so 10 is a bound, not a fit."""
+    side.  The bound is the count measured on the CPU (7, 6, 7); a cycle that skips one
+    smoothing colour needs one more each, the slab preconditioner ~100 for the duct and Jacobi
+    several hundred."""
     s = build(cells, bounds, np.full(tuple(n + 2 for n in cells), 1000.0), lengths, real=wp.float32)
     b = smooth_rhs(s.grid)
     if s.singular:
         b -= b.mean()
     iterations, x = pcg_iterations(s, b)
     record_property("iterations", iterations)
-    assert iterations <= 10
+    assert iterations <= measured
     assert np.all(np.isfinite(x.numpy()))
+
+
+@pytest.mark.parametrize("nu", [1, 2, 3])
+def test_v_cycle_smooths_red_black_then_black_red_on_every_level(nu, monkeypatch):
+    """The smoothing colours of one V-cycle, read from its launches: on every level but the
+    coarsest, nu red-black pairs going down (0, 1, 0, 1, ...) and the same sweeps reversed
+    coming up (... 1, 0), which makes the cycle symmetric (a valid CG preconditioner)."""
+    cells = (16, 16, 16)
+    g = Grid(cells, (1, 1, 1))
+    s = build(cells, OUTFLOW_TOP, sphere_rho(g, 1000.0), nu=nu)
+    mg = s.mg
+    calls = []
+    real_launch = wp.launch
+
+    def launch(kernel, *args, **kwargs):
+        if kernel is mg._smooth0 or kernel is mg._smooth:
+            inputs = kwargs.get("inputs", args[1] if len(args) > 1 else None)
+            calls.append(int(inputs[-1]))
+        return real_launch(kernel, *args, **kwargs)
+
+    monkeypatch.setattr(wp, "launch", launch)
+    apply(mg.apply, g, smooth_rhs(g))
+    levels = len(mg.levels) - 1
+    assert levels >= 2
+    down, up = [0, 1] * nu, [1, 0] * nu
+    assert calls == down * levels + up * levels
 
 
 def test_capture_replays_the_multigrid_step_bit_identically():
     """The whole cycle (setup in properties_changed is outside the step today; the V-cycle inside
     the PCG's capture_while) replays from Warp's CPU API capture exactly as launched eagerly."""
     duct = load_case("cases/duct_flow.py")
-    scene, _ = build_scene(duct, {"resolution": "6", "pressure_preconditioner": "multigrid"})
+    scene, _ = build_scene(duct, {"resolution": "6", "numerics.pressure_preconditioner": "multigrid"})
     eager = Simulation(scene, "cpu", use_graph=False)
     graph = Simulation(scene, "cpu", use_graph=True)
     graph.capture()
@@ -386,7 +415,7 @@ def test_duct_steady_state_is_the_same_with_multigrid(tmp_path):
 
     runs = {}
     for name in ("slab", "multigrid"):
-        s = run_case("cases/duct_flow.py", {"resolution": "8", "pressure_preconditioner": name},
+        s = run_case("cases/duct_flow.py", {"resolution": "8", "numerics.pressure_preconditioner": name},
                      tmp_path / name, device="cpu", rrd=False)
         assert s["steady"], name
         with h5py.File(tmp_path / name / "duct_flow.h5") as f:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from warpvofdp.paper.runs import FULL, QUICK, SINGLE_KEYS
+from warpvofdp.paper.table import FULL, QUICK, SINGLE_KEYS
 from warpvofdp.paper.suspension import solids_fraction, suspension_volume
 
 ROOT = Path(__file__).resolve().parents[1]

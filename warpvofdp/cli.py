@@ -34,7 +34,8 @@ def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=pathlib.Path, default=None, help="output folder  [out/<case>]")
     parser.add_argument("--end-time", type=float, default=None, metavar="T", help="simulated end time [s]")
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                        help="override a case parameter (repeatable); see --params")
+                        help="set a case parameter, or a scene field by its dotted path "
+                             "(numerics.pressure_preconditioner=slab); repeatable; see --params")
     parser.add_argument("--no-rrd", action="store_true", help="write no Rerun .rrd file")
     parser.add_argument("--rerun-connect", nargs="?", const="rerun+http://127.0.0.1:9876/proxy", default=None,
                         metavar="URL", help="also stream to a live Rerun viewer (start `rerun` first) "
@@ -46,7 +47,8 @@ def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m warpvofdp", description=DESCRIPTION,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     _common(parser)
-    parser.add_argument("--params", action="store_true", help="list the case's parameters and exit")
+    parser.add_argument("--params", action="store_true",
+                        help="list the case's parameters and the scene fields --set takes, and exit")
     return parser
 
 
@@ -56,7 +58,7 @@ def make_study_parser() -> argparse.ArgumentParser:
                                                  "(each error metric against wall time, with the observed order).")
     _common(parser)
     parser.add_argument("--resolutions", type=int, nargs="+", required=True, metavar="N",
-                        help="values of the case's `resolution` parameter")
+                        help="values of the parameter the case refines (its STUDY_PARAMETER, e.g. resolution)")
     return parser
 
 
@@ -92,7 +94,7 @@ def make_paper_parser() -> argparse.ArgumentParser:
     parser.add_argument("--end-time-factor", type=float, default=1.0, metavar="F",
                         help="scale every run's end time (smoke tests; the 0.3 s values are then missing)  [1]")
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                        help="override a parameter of every run (after the set's own; e.g. precision=float64)")
+                        help="override a parameter of every run (after the set's own; e.g. numerics.precision=float64)")
     parser.add_argument("--export", type=pathlib.Path, default=None, metavar="DEST",
                         help="also copy the report, figures, CSVs and each run's summary.json, drift.csv, bubble.csv "
                              "(no HDF5/Rerun files) to DEST; --report-only works on such a folder")
@@ -116,14 +118,14 @@ def _input_error(message: str) -> int:
 
 
 def _run(args) -> int:
-    from warpvofdp.scene.params import ParameterError, describe, parse_assignments
-    from warpvofdp.drivers.run import InputError, build_scene, load_case, run_case
+    from warpvofdp.scene.params import ParameterError, parse_assignments
+    from warpvofdp.drivers.run import InputError, build_scene, describe_case, load_case, run_case
 
     try:
         overrides = parse_assignments(args.set)
         case = load_case(args.case)
         if args.params:
-            print(describe(case.PARAMETERS))
+            print(describe_case(case, overrides))
             return 0
         scene, _ = build_scene(case, overrides, args.end_time)  # validate before any output or import cost
         if args.rerun_connect:
@@ -169,13 +171,16 @@ def _study(args) -> int:
     try:
         overrides = parse_assignments(args.set)
         case = load_case(args.case)
+        parameter = getattr(case, "STUDY_PARAMETER", None)
+        if parameter is None:
+            raise InputError(f"study: {args.case} names no STUDY_PARAMETER (the case parameter a study refines)")
         for r in args.resolutions:
-            build_scene(case, {**overrides, "resolution": str(r)}, args.end_time)
+            build_scene(case, {**overrides, parameter: str(r)}, args.end_time)
     except (InputError, ParameterError) as exc:
         return _input_error(str(exc))
     _setup_logging(args.quiet)
     out = args.out or pathlib.Path("out") / f"study_{pathlib.Path(args.case).stem}"
-    run_study(args.case, args.resolutions, out, device=args.device, overrides=overrides,
+    run_study(args.case, args.resolutions, out, device=args.device, overrides=overrides, parameter=parameter,
               end_time=args.end_time, rrd=not args.no_rrd)
     written = [str(out / n) for n in ("study.csv", "study_orders.json", "study.png") if (out / n).exists()]
     print("study written: " + ", ".join(written))

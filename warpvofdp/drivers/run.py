@@ -26,7 +26,8 @@ import numpy as np
 import warp as wp
 
 from warpvofdp import __version__
-from warpvofdp.scene.params import ParameterError, resolve
+from warpvofdp.scene.params import (ParameterError, apply_scene_overrides, describe, describe_scene_fields, resolve,
+                                    split_overrides)
 from warpvofdp.scene.core import Scene, SceneError
 from warpvofdp.simulation import Simulation, SimulationDiverged, resolve_device
 
@@ -53,19 +54,34 @@ def load_case(path: str | pathlib.Path) -> types.ModuleType:
 
 
 def build_scene(case: types.ModuleType, overrides: dict[str, str], end_time: float | None = None):
-    """(scene, parameter namespace), or InputError naming the bad field."""
+    """(scene, parameter namespace), or InputError naming the bad field.
+
+    ``overrides`` (name -> text) set the case's parameters, and with a dotted name a field of
+    the scene it builds (``numerics.pressure_preconditioner``), after ``build``."""
+    case_overrides, scene_overrides = split_overrides(overrides)
     try:
-        p = resolve(case.PARAMETERS, overrides)
+        p = resolve(case.PARAMETERS, case_overrides)
         scene = case.build(p)
+        if not isinstance(scene, Scene):
+            raise InputError(f"case: build() returned {type(scene).__name__}, not a Scene")
+        scene = apply_scene_overrides(scene, scene_overrides)
         if end_time is not None:
             if not (end_time > 0 and math.isfinite(end_time)):
                 raise InputError(f"--end-time: must be a positive number of seconds (got {end_time!r})")
             scene = scene.replace(time=dataclasses.replace(scene.time, end_time=end_time))
     except (ParameterError, SceneError) as exc:
         raise InputError(str(exc)) from None
-    if not isinstance(scene, Scene):
-        raise InputError(f"case: build() returned {type(scene).__name__}, not a Scene")
     return scene, p
+
+
+def describe_case(case: types.ModuleType, overrides: dict[str, str] | None = None) -> str:
+    """``--params``: the case's parameters, then the fields that ``--set`` takes of the scene it
+    builds (with ``overrides``: e.g. a particle count shows the particle fields)."""
+    text = describe(case.PARAMETERS)
+    if hasattr(case, "STUDY_PARAMETER"):
+        text += f"\n\nstudy refines: {case.STUDY_PARAMETER}"
+    scene, _ = build_scene(case, dict(overrides or {}))
+    return text + "\n\n" + describe_scene_fields(scene)
 
 
 def run_case(case_path: str, overrides: dict[str, str] | None = None, out_dir: pathlib.Path | str | None = None,

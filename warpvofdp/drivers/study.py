@@ -264,6 +264,7 @@ def run_study(
     end_time: float | None = None,
     rrd: bool = False,
     run_case: Callable[..., Mapping[str, Any]] | None = None,
+    parameter: str = "resolution",
 ) -> list[dict]:
     """Run ``case_path`` at each resolution; tabulate and plot error vs time.
 
@@ -273,7 +274,7 @@ def run_study(
         Case file, passed through to ``run_case``.
     resolutions:
         Distinct positive ints (run in increasing order, whatever the order
-        given).  Each is passed as the override ``resolution=str(r)``.
+        given).  Each is passed as the override ``<parameter>=str(r)``.
     out_dir:
         Study directory, created if needed; run ``r`` goes to
         ``out_dir / f"res{r}"``.
@@ -281,7 +282,10 @@ def run_study(
         Passed through to ``run_case``.
     overrides:
         Case overrides (``key -> value`` strings) shared by all runs; not
-        modified.  A ``"resolution"`` key in it is replaced per run.
+        modified.  A ``parameter`` key in it is replaced per run.
+    parameter:
+        The case parameter the study refines: the case's ``STUDY_PARAMETER``
+        (the case protocol), whose description says what it counts.
     run_case:
         ``run_case(case_path, overrides=..., out_dir=..., device=...,
         end_time=..., rrd=...) -> summary`` with summary keys ``case``,
@@ -320,7 +324,7 @@ def run_study(
         logger.info("study %s: resolution %d", case_path, r)
         summary = run_case(
             case_path,
-            overrides={**base, "resolution": str(r)},
+            overrides={**base, parameter: str(r)},
             out_dir=out_dir / f"res{r}",
             device=device,
             end_time=end_time,

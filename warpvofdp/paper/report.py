@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from warpvofdp.output.hdf5 import atomic_write_text, read_summary
-from warpvofdp.paper.runs import (COALESCENCE_KEYS, PAPER_RE_LEADING, PAPER_RE_SINGLE, PAPER_XD_F, SINGLE_KEYS, XD_TIME, PaperRun,
+from warpvofdp.paper.table import (COALESCENCE_KEYS, PAPER_RE_LEADING, PAPER_RE_SINGLE, PAPER_XD_F, SINGLE_KEYS, XD_TIME, PaperRun,
                     read_csv, write_csv)
 from warpvofdp.paper.suspension import value_at
 

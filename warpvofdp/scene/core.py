@@ -13,10 +13,10 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from warpvofdp.scene.checks import FACE_NAMES, SceneError, _finite_vector, _positive
-from warpvofdp.scene.particles import validate_particles
-from warpvofdp.scene.prescribed import validate_prescribed_flow
-from warpvofdp.scene.shapes import validate_interface
-from warpvofdp.scene.surface import capillary_dt_limit, validate as validate_surface_tension
+from warpvofdp.scene.particles import ParticleSet, validate_particles
+from warpvofdp.scene.prescribed import PrescribedFlow, validate_prescribed_flow
+from warpvofdp.scene.shapes import VOFOptions, validate_interface
+from warpvofdp.scene.surface import SurfaceTensionOptions, capillary_dt_limit, validate as validate_surface_tension
 
 
 # spectral radius of the 1-D diffusion matrix [1 -2 1] with the quadratic
@@ -261,10 +261,10 @@ class Scene:
     gas: Fluid | None = None
     surface_tension: float = 0.0
     interface: tuple = ()
-    vof: Any = None
-    prescribed_flow: Any = None
-    particles: Any = None
-    surface: Any = None
+    vof: VOFOptions | None = None
+    prescribed_flow: PrescribedFlow | None = None
+    particles: ParticleSet | None = None
+    surface: SurfaceTensionOptions | None = None
 
     def __post_init__(self):
         if not self.name or not self.name.replace("_", "").isalnum():
