@@ -159,10 +159,6 @@ def build(p) -> Scene:
     return scene
 
 
-def _stage(sim, name):
-    return sim.stage(name)
-
-
 def _window(times: np.ndarray, window) -> tuple[float, float]:
     """``window``, cut at the last time if that ends at least half of it; else the last third."""
     end = float(times[-1]) if times.size else 0.0
@@ -221,7 +217,7 @@ def analyse(history, bubble_volume: float, initial_bubbles: int) -> dict:
 
 
 def metrics(sim, p) -> dict:
-    vof = _stage(sim, "vof")
+    vof = sim.stage("vof")
     props = properties(p)
     volume = math.pi * p.diameter**3 / 6.0
     out = {"eotvos": p.eotvos, "morton": p.morton, "sigma": props["sigma"], "mu_liquid": props["mu_liquid"],

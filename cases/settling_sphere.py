@@ -157,7 +157,7 @@ def metrics(sim, p) -> dict:
     t, v = speed_history(sim, p)
     vt = terminal_velocity(p)
     final = float(v[-1])
-    velocity = -sim.stages[[s.name for s in sim.stages].index("particles")].v.numpy()[0, 2]
+    velocity = -sim.stage("particles").v.numpy()[0, 2]
     t99 = crossing(t, v, 0.99 * final)
     t99_exact = analytic_time_to(p, 0.99)
     return {

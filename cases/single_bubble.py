@@ -163,10 +163,6 @@ def build(p) -> Scene:
     return scene
 
 
-def _stage(sim, name):
-    return sim.stage(name)
-
-
 def terminal_window(times: np.ndarray) -> tuple[float, float]:
     """[t0, t1] of the Reynolds average: the paper's window, or the last third of the run."""
     if times.size and times[-1] >= WINDOW[1]:
@@ -176,7 +172,7 @@ def terminal_window(times: np.ndarray) -> tuple[float, float]:
 
 
 def metrics(sim, p) -> dict:
-    vof = _stage(sim, "vof")
+    vof = sim.stage("vof")
     series = largest_bubble_series(vof.bubble_history)
     groups = dimensionless(p)
     out = {**groups, "gas_volume_drift": vof.summary()["gas_volume_drift"],

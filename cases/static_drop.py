@@ -143,10 +143,6 @@ def pressure_jump(pressure, smoothed, r, R) -> float:
     return float(pressure[inside].mean() - pressure[outside].mean())
 
 
-def _stage(sim, name):
-    return sim.stage(name)
-
-
 def metrics(sim, p) -> dict:
     cells, lengths, centre = _geometry(p)
     g = sim.grid
@@ -156,9 +152,9 @@ def metrics(sim, p) -> dict:
     if not p.planar:
         r2 = r2 + axes[2][None, None, :] ** 2
     r = np.sqrt(r2) * np.ones(g.cells)
-    vof = _stage(sim, "vof")
+    vof = sim.stage("vof")
     F = vof.fraction().astype(np.float64)
-    smoothed = _stage(sim, "surface_tension").fields()["smoothed_fraction"].astype(np.float64)
+    smoothed = sim.stage("surface_tension").fields()["smoothed_fraction"].astype(np.float64)
     pressure = sim.stage("flow").p.numpy()[1:-1, 1:-1, 1:-1].astype(np.float64)
     jump = pressure_jump(pressure, smoothed, r, R)
     exact = (1.0 if p.planar else 2.0) * p.sigma / R

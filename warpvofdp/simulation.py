@@ -119,6 +119,11 @@ class Simulation:
     def has_stage(self, name: str) -> bool:
         return name in self._by_name
 
+    @property
+    def has_velocity(self) -> bool:
+        """True when a stage owns face velocities (a flow solve or a prescribed flow)."""
+        return self._has_velocity
+
     def _diagnostic_columns(self) -> tuple[str, ...]:
         """Core columns (:func:`core_diagnostic_names`), then each stage's own, in step order."""
         names = list(core_diagnostic_names(self._has_velocity))

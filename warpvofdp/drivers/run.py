@@ -110,8 +110,7 @@ def run_case(case_path: str, overrides: dict[str, str] | None = None, out_dir: p
         from warpvofdp.output.rerun_log import RerunLogger
         rerun = RerunLogger(out_dir / f"{scene.name}.rrd" if rrd else None,
                             application_id=f"warpvofdp_{scene.name}", connect_url=rerun_url)
-        case_slice = hasattr(case, "slice_field")
-        rerun.send_layout(*_rerun_layout(sim), with_slice=case_slice or sim.has_stage("flow"))
+        rerun.send_layout(*_rerun_layout(sim), with_slice=hasattr(case, "slice_field") or sim.has_velocity)
 
     def on_sync(status, rows):
         writer.append_diagnostics(rows)

@@ -120,9 +120,9 @@ def drift_metrics(sim, p, at_time: float | None = None) -> dict:
     """The case metrics of the drift stage of ``sim`` (empty without particles): ``particles``
     N_p, ``solids_fraction`` eps_s = N_p V_p / V_s, ``drift_particles`` and ``drift_volume`` at the
     end, and ``drift_volume_at`` X_d at ``at_time`` [s] (NaN if the run ended before)."""
-    stage = next((s for s in sim.stages if s.name == "drift"), None)
-    if stage is None:
+    if not sim.has_stage("drift"):
         return {}
+    stage = sim.stage("drift")
     end = stage.summary()
     out = {"particles": float(stage.count),
            "solids_fraction": solids_fraction(stage.count, p.particle_diameter, stage.zone.suspension_volume),

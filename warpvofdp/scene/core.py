@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Literal
 
 from warpvofdp.scene.checks import FACE_NAMES, SceneError, _finite_vector, _positive
 from warpvofdp.scene.particles import ParticleSet, validate_particles

@@ -6,7 +6,7 @@ import pytest
 
 from warpvofdp.drivers.run import run_case
 
-CASES = Path(__file__).resolve().parents[1] / "cases"
+CASES = Path(__file__).resolve().parents[2] / "cases"
 
 
 def test_fixed_bed_case_meets_ergun(tmp_path):

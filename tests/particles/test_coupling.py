@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from coupling_helpers import WithParticles
+from support.coupling_helpers import WithParticles
 from warpvofdp.scene.coupling import Coupling
 from warpvofdp.stages.flow import FlowStage
 from warpvofdp.kernels.momentum import correction_kernel, helmholtz_kernels, predictor_kernel

@@ -8,10 +8,10 @@ import h5py
 import numpy as np
 import pytest
 
-from bubble_scenes import SIGMA_WATER, bubble_below_a_free_surface, bubble_under_a_wall, energy_bound, run
+from support.bubble_scenes import SIGMA_WATER, bubble_below_a_free_surface, bubble_under_a_wall, energy_bound, run
 from warpvofdp.drivers.run import run_case
 
-CASES = Path(__file__).resolve().parents[1] / "cases"
+CASES = Path(__file__).resolve().parents[2] / "cases"
 
 
 def assert_bounded_fraction_and_volume(rec, drift=1e-6):

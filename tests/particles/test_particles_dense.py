@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from particle_helpers import make_stage, run
+from support.particle_helpers import make_stage, run
 from warpvofdp.scene.particles import (CollisionNumerics, CollisionParameters, ParticleSet, RandomParticles,
                                       Species)
 from warpvofdp.stages.particles import NeighbourListOverflow, ParticleStage

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from coupling_helpers import WithParticles
+from support.coupling_helpers import WithParticles
 from warpvofdp.scene.coupling import Coupling
 from warpvofdp.grid import Grid
 from warpvofdp.stages.mapping_filter import MAX_SUM_R, MappingFilter, filter_schedule

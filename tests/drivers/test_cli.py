@@ -9,7 +9,7 @@ import h5py
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DUCT = str(ROOT / "cases" / "duct_flow.py")
 
 

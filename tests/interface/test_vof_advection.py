@@ -13,7 +13,7 @@ from warpvofdp.scene import Boundaries, Domain, FreeSlip, Fluid, Numerics, Outpu
 from warpvofdp.scene.shapes import Sphere, VOFOptions
 from warpvofdp.simulation import Simulation
 
-CASE = pathlib.Path(__file__).resolve().parents[1] / "cases" / "advection_deformation.py"
+CASE = pathlib.Path(__file__).resolve().parents[2] / "cases" / "advection_deformation.py"
 FLUID = Fluid(1.0, 1.0)
 
 

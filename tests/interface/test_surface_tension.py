@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 import warp as wp
 
-from fraction_fields import ball_fraction, plane_fraction
-from frozen_interface import FrozenInterfaceSimulation
+from support.fraction_fields import ball_fraction, plane_fraction
+from support.frozen_interface import FrozenInterfaceSimulation
 from warpvofdp.grid import Grid
 from warpvofdp.scene import Boundaries, Domain, FreeSlip, Fluid, Numerics, Scene, SceneError, TimeControl
 from warpvofdp.scene.surface import SurfaceTensionOptions, capillary_dt_limit

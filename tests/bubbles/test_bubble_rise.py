@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from bubble_scenes import (AIR, PAPER_GAS, PAPER_LIQUID, SIGMA_WATER, WATER, air_water_bubble, energy_bound,
+from support.bubble_scenes import (AIR, PAPER_GAS, PAPER_LIQUID, SIGMA_WATER, WATER, air_water_bubble, energy_bound,
                            inviscid_acceleration, mendelson_velocity, run)
 from warpvofdp.scene import Boundaries, Domain, FreeSlip, OutputControl, Scene, SceneError, TimeControl
 from warpvofdp.scene.shapes import Sphere

@@ -17,7 +17,7 @@ import pytest
 from warpvofdp.scene.params import resolve
 from warpvofdp.drivers.run import load_case
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CASE = ROOT / "cases" / "single_bubble.py"
 
 

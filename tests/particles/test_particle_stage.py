@@ -11,7 +11,7 @@ from warpvofdp.drivers.run import run_case
 from warpvofdp.scene import Domain, OutputControl, Scene, TimeControl
 from warpvofdp.simulation import Simulation
 
-CASE = Path(__file__).resolve().parents[1] / "cases" / "granular_box.py"
+CASE = Path(__file__).resolve().parents[2] / "cases" / "granular_box.py"
 
 
 def dry_scene(n=400, phi=0.3, steps=20, pp=(0.9, 0.33, 0.1)):

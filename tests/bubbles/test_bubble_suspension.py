@@ -10,7 +10,7 @@ from warpvofdp.scene.particles import pairs_within
 from warpvofdp.drivers.run import build_scene, load_case
 from warpvofdp.simulation import Simulation
 
-CASES = Path(__file__).resolve().parents[1] / "cases"
+CASES = Path(__file__).resolve().parents[2] / "cases"
 STEPS = 60
 
 
@@ -108,7 +108,7 @@ def test_cli_run_writes_drift_volume_and_the_cloud(tmp_path):
     pytest.importorskip("rerun")
     from rerun.chunk import RrdReader
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     out = tmp_path / "X"
     r = subprocess.run([sys.executable, "-m", "warpvofdp", "cases/single_bubble.py", "--set", "particles=2000",
                         "--set", "resolution=10", "--end-time", "0.02", "--out", str(out), "--quiet"],

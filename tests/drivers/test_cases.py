@@ -5,7 +5,7 @@ import pytest
 
 from warpvofdp.drivers.run import build_scene, load_case, run_case
 
-CASES = sorted((Path(__file__).resolve().parents[1] / "cases").glob("*.py"))
+CASES = sorted((Path(__file__).resolve().parents[2] / "cases").glob("*.py"))
 
 
 def test_there_are_cases():

@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from particle_helpers import make_stage, reference_collide, reference_steps, run
+from support.particle_helpers import make_stage, reference_collide, reference_steps, run
 
 D = 1e-3          # diameter [m]
 RHO = 2500.0      # density [kg/m^3]

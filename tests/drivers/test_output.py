@@ -14,7 +14,7 @@ import pytest
 from warpvofdp.grid import Grid
 from warpvofdp.output.hdf5 import RunWriter, write_summary
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
+REPO = pathlib.Path(__file__).resolve().parents[2]
 GRID = Grid(cells=(4, 3, 2), lengths=(0.4, 0.6, 1.0), origin=(0.0, -0.3, 1.0))
 NAMES = ["kinetic_energy", "volume_error"]
 

@@ -10,7 +10,7 @@ import pytest
 from warpvofdp.paper.table import FULL, QUICK, SINGLE_KEYS
 from warpvofdp.paper.suspension import solids_fraction, suspension_volume
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 REPORT_FILES = ("report.md", "runs.csv", "fig5_xd_case_f.csv", "fig6_xd_vs_solids.csv", "fig9_xd_coalescence.csv",
                 "reynolds_vs_particles.csv", "fig5_xd_case_f.png", "fig6_xd_vs_solids.png",
                 "fig9_xd_coalescence.png", "reynolds_vs_particles.png")
