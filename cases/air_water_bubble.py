@@ -1,4 +1,4 @@
-"""An air bubble rising in water: the stiff case, density ratio 1000 (issue 5 item 12).
+"""An air bubble rising in water: the stiff case, density ratio 1000.
 
 A bubble of d = 3 mm (``diameter``) released from rest in a free-slip column of water,
 ``width`` diameters wide and ``height`` diameters tall (18: the bubble rises ~11 d by 0.12 s and must stay

@@ -45,7 +45,7 @@ Metrics (summary.json):
 The per-bubble time series (id, volume, centroid, velocity, Re, aspect ratio per sync)
 are the VOF stage's ``/bubbles`` table in the HDF5 file.
 
-In a suspension (Fig 9, issue 8): ``particles`` = N_p particles at rest over the bottom
+In a suspension (Fig 9): ``particles`` = N_p particles at rest over the bottom
 ``suspension_height`` (:mod:`warpvofdp.paper.suspension`); the metrics then add ``drift_volume``
 X_d (eq 22, V_b the volume of one bubble) and ``drift_particles`` at the end.
 """

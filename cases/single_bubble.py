@@ -41,13 +41,13 @@ Metrics (summary.json):
   semi-axis from the second moments, < 1 for the oblate bubble) and ``final_height`` [m]
   of the centroid at the end; ``bubble_count`` at the end (1 unless the bubble broke up).
 
-Particles (cases b-f, issue 8): ``particles`` = N_p (20,000 ... 100,000) solid spheres of
+Particles (cases b-f): ``particles`` = N_p (20,000 ... 100,000) solid spheres of
 400 um and 3000 kg/m^3, at rest and random over the bottom ``suspension_height`` = 0.04 m
 outside the bubble (:mod:`warpvofdp.paper.suspension`, which also defines V_s and V_b); then the
 metrics add ``drift_volume`` X_d (eq 22) at the end and ``drift_volume_at`` at 0.3 s,
 ``drift_particles`` N_d, ``solids_fraction`` eps_s = N_p V_p / V_s and ``particles``.
 
-The scene is built in :func:`make_scene` so that a later variant (particles, issue 8) adds
+The scene is built in :func:`make_scene` so that a later variant (particles) adds
 to the same scene.
 """
 import logging

@@ -25,7 +25,7 @@ is exact to a few ulps for every normal, axis-aligned and 2-D ones included.  Th
 inverse is S&Z's analytic one (cube root, quadratic, or the trigonometric root of the
 cubic), followed by one Newton step on the forward function: the analytic root alone is
 good to ~400 ulps in volume when m1 is tiny (the cubic's constant term cancels), one
-step brings forward(inverse(V)) back to within an ulp or two of V (tests/test_vof_geometry.py).
+step brings forward(inverse(V)) back to within an ulp or two of V (tests/interface/test_vof_geometry.py).
 
 All geometry is float64 whatever the field precision: the S&Z cubic root loses about
 half its digits near the case boundaries in float32 (acos of a ratio near 1), and the

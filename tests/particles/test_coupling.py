@@ -1,5 +1,5 @@
 """Two-way coupling in the flow solver (eqs 1-2 with eps_f and F_f->s) through the coupling stage,
-with the minimal particle stage of tests/coupling_helpers.py (straight-line motion, no collisions)."""
+with the minimal particle stage of tests/support/coupling_helpers.py (straight-line motion, no collisions)."""
 import math
 
 import numpy as np

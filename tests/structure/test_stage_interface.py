@@ -71,7 +71,7 @@ def closed_box(**kw):
 
 def test_uniform_face_force_is_balanced_by_the_pressure():
     """A uniform force density f in a closed box acts like gravity: the exact discrete solution
-    is u = 0, dp/dz = f (the same argument as tests/test_hydrostatic.py), so after the run
+    is u = 0, dp/dz = f (the same argument as tests/flow/test_hydrostatic.py), so after the run
     |u| is round-off (eps * f/rho * dt * steps ~ 1e-16 * 1 * 1e-3 * 20 = 2e-18 m/s; bound 1e-12)
     and the pressure gradient equals f to 1e-9 relative."""
     f_z = 1000.0  # N/m^3: the weight of water under g = 1 m/s^2
