@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import pathlib
 import sys
 
@@ -27,11 +28,29 @@ Exit codes: 0 success, 2 bad input, 1 failure of the run.
 """
 
 
-def _common(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("case", help="case file, e.g. cases/duct_flow.py")
+def out_folder(text: str) -> pathlib.Path:
+    """argparse type of --out: a folder name, not empty (an empty one would mean the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty folder name (give a folder, e.g. out/run1)")
+    return pathlib.Path(text)
+
+
+def _device_or_error(name: str) -> str:
+    from warpvofdp.drivers.run import InputError
+    from warpvofdp.simulation import resolve_device
+
+    try:
+        return resolve_device(name)
+    except ValueError as exc:
+        raise InputError(f"--device: {exc}") from None
+
+
+def _common(parser: argparse.ArgumentParser, case_optional: bool = False) -> None:
+    parser.add_argument("case", nargs="?" if case_optional else None, default=None,
+                        help="case file, e.g. cases/duct_flow.py")
     parser.add_argument("--device", default="auto",
                         help="auto (CUDA when present, else CPU), cpu, cuda or cuda:N  [auto]")
-    parser.add_argument("--out", type=pathlib.Path, default=None, help="output folder  [out/<case>]")
+    parser.add_argument("--out", type=out_folder, default=None, help="output folder  [out/<case>]")
     parser.add_argument("--end-time", type=float, default=None, metavar="T", help="simulated end time [s]")
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                         help="set a case parameter, or a scene field by its dotted path "
@@ -46,9 +65,18 @@ def _common(parser: argparse.ArgumentParser) -> None:
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m warpvofdp", description=DESCRIPTION,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    _common(parser)
+    _common(parser, case_optional=True)
     parser.add_argument("--params", action="store_true",
                         help="list the case's parameters and the scene fields --set takes, and exit")
+    parser.add_argument("--overwrite", action="store_true", help="replace a run already in --out")
+    parser.add_argument("--checkpoint-every", type=float, default=None, metavar="T",
+                        help="write OUT/checkpoint.h5 every T simulated seconds (and at the end)")
+    parser.add_argument("--checkpoint-wall", type=float, default=None, metavar="S",
+                        help="write OUT/checkpoint.h5 every S wall-clock seconds")
+    parser.add_argument("--restart", type=pathlib.Path, default=None, metavar="DIR|FILE",
+                        help="continue the run of a checkpoint (its folder, or the file) where it was "
+                             "written, appending to its output; CASE may be left out; --set and "
+                             "--end-time apply on top (a later end time extends a finished run)")
     return parser
 
 
@@ -57,9 +85,33 @@ def make_study_parser() -> argparse.ArgumentParser:
                                      description="Run a case at several resolutions; write study.csv and study.png "
                                                  "(each error metric against wall time, with the observed order).")
     _common(parser)
+    parser.add_argument("--overwrite", action="store_true", help="replace the runs of a study already in --out")
     parser.add_argument("--resolutions", type=int, nargs="+", required=True, metavar="N",
                         help="values of the parameter the case refines (its STUDY_PARAMETER, e.g. resolution)")
     return parser
+
+
+def _init_warp(quiet: bool) -> None:
+    """Start Warp with its banner off and its native start-up warning (no CUDA driver, printed
+    by C code on stderr) held back: the run names its device itself, and a machine without a
+    GPU is no error (``--device cuda`` there is refused in one line)."""
+    import os
+
+    import warp as wp
+
+    if hasattr(wp.config, "log_level"):
+        wp.config.log_level = logging.WARNING
+    else:  # older Warp
+        wp.config.quiet = True
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 2)
+            wp.init()
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 def _setup_logging(quiet: bool) -> None:
@@ -84,7 +136,7 @@ def make_paper_parser() -> argparse.ArgumentParser:
     parser.add_argument("--quick", action="store_true",
                         help="the coarse set (grid and particles x 2 in length, N_p / 8, adaptive dt): minutes on a CPU")
     parser.add_argument("--device", default="auto", help="auto, cpu, cuda or cuda:N  [auto]")
-    parser.add_argument("--out", type=pathlib.Path, default=None, help="output folder  [out/paper or out/paper_quick]")
+    parser.add_argument("--out", type=out_folder, default=None, help="output folder  [out/paper or out/paper_quick]")
     parser.add_argument("--only", default=None, metavar="KEYS",
                         help="comma-separated subset of a,b,c,d,e,f,coaxial,oblique,leading (the report covers all "
                              "completed runs in the folder)")
@@ -103,8 +155,35 @@ def make_paper_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (a batch system's time limit, ``kill``): stops the run the way Ctrl-C does, so that
+    its state, summary and Rerun recording are written and closed."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
 def main(argv: list[str] | None = None) -> int:
+    import signal
+
     argv = list(sys.argv[1:] if argv is None else argv)
+    if threading_main():
+        signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        return _dispatch(argv)
+    except Terminated:
+        print("terminated (SIGTERM): the output written so far is readable", file=sys.stderr)
+        return 143
+
+
+def threading_main() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+def _dispatch(argv: list[str]) -> int:
     if argv and argv[0] == "study":
         return _study(make_study_parser().parse_args(argv[1:]))
     if argv and argv[0] == "paper":
@@ -117,41 +196,61 @@ def _input_error(message: str) -> int:
     return EXIT_INPUT
 
 
+def _positive_seconds(name: str, value: float | None) -> None:
+    if value is not None and not (value > 0 and math.isfinite(value)):
+        raise ValueError(f"{name}: must be a positive number of seconds (got {value!r})")
+
+
 def _run(args) -> int:
     from warpvofdp.scene.params import ParameterError, parse_assignments
-    from warpvofdp.drivers.run import InputError, build_scene, describe_case, load_case, run_case
+    from warpvofdp.drivers.run import (InputError, build_scene, check_memory, describe_case, load_case, restart_plan,
+                                       run_case)
 
+    _init_warp(args.quiet)
     try:
         overrides = parse_assignments(args.set)
-        case = load_case(args.case)
+        _positive_seconds("--checkpoint-every", args.checkpoint_every)
+        _positive_seconds("--checkpoint-wall", args.checkpoint_wall)
+        case_path, scene_overrides, end_time = args.case, overrides, args.end_time
+        if args.restart is not None:
+            plan = restart_plan(args.restart, args.case, overrides, args.end_time)
+            case_path, scene_overrides, end_time = plan["case"], plan["overrides"], plan["end_time"]
+        elif case_path is None:
+            raise InputError("case: give a case file, e.g. cases/single_bubble.py (or --restart DIR)")
+        case = load_case(case_path)
         if args.params:
-            print(describe_case(case, overrides))
+            print(describe_case(case, scene_overrides))
             return 0
-        scene, _ = build_scene(case, overrides, args.end_time)  # validate before any output or import cost
+        scene, _ = build_scene(case, scene_overrides, end_time)  # validate before any output or import cost
+        check_memory(scene, _device_or_error(args.device))
         if args.rerun_connect:
             from warpvofdp.output.rerun_log import RerunLogger
 
             if not RerunLogger.viewer_reachable(args.rerun_connect):
                 raise InputError(f"--rerun-connect: no Rerun viewer answers at {args.rerun_connect} "
                                  f"(start one first: `rerun`, or `rerun --serve-grpc`)")
-    except (InputError, ParameterError) as exc:
+    except (InputError, ParameterError, ValueError) as exc:
         return _input_error(str(exc))
     _setup_logging(args.quiet)
     progress = None
     if not args.quiet:
         from warpvofdp.output.progress import ProgressLine
 
-        progress = ProgressLine(scene.time.end_time)
+        progress = ProgressLine(scene.time.end_time, steady_tol=scene.time.steady_tol)
     from warpvofdp.simulation import SimulationDiverged
 
     try:
         summary = run_case(args.case, overrides, args.out, args.device, args.end_time, rrd=not args.no_rrd,
-                           progress=progress, rerun_url=args.rerun_connect)
+                           progress=progress, rerun_url=args.rerun_connect, overwrite=args.overwrite,
+                           checkpoint_every=args.checkpoint_every, checkpoint_wall=args.checkpoint_wall,
+                           restart=args.restart)
     except InputError as exc:
         return _input_error(str(exc))
     except SimulationDiverged as exc:
         print(f"error: {exc} (the output written so far is readable)", file=sys.stderr)
         return 1
+    except Terminated:
+        raise
     except KeyboardInterrupt:
         print("interrupted: the output written so far is readable", file=sys.stderr)
         return 130
@@ -160,6 +259,9 @@ def _run(args) -> int:
             progress.close()
     if not args.quiet:
         print(json.dumps({k: summary[k] for k in ("case", "device", "steps", "wall_time_s", "metrics")}, indent=2))
+    if summary.get("metrics_error"):
+        print(f"error: {summary['metrics_error']} (the run completed and its output is written)", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -168,6 +270,8 @@ def _study(args) -> int:
     from warpvofdp.drivers.run import InputError, build_scene, load_case
     from warpvofdp.drivers.study import run_study
 
+    _init_warp(args.quiet)
+    out = args.out or pathlib.Path("out") / f"study_{pathlib.Path(args.case).stem}"
     try:
         overrides = parse_assignments(args.set)
         case = load_case(args.case)
@@ -176,12 +280,25 @@ def _study(args) -> int:
             raise InputError(f"study: {args.case} names no STUDY_PARAMETER (the case parameter a study refines)")
         for r in args.resolutions:
             build_scene(case, {**overrides, parameter: str(r)}, args.end_time)
+        device = _device_or_error(args.device)
+        if out.exists() and not out.is_dir():
+            raise InputError(f"--out: {out} exists and is not a folder")
+        held = [str(out / f"res{r}") for r in args.resolutions if (out / f"res{r}" / "summary.json").exists()]
+        if held and not args.overwrite:
+            raise InputError(f"--out: {out} holds runs of a study already ({', '.join(held)}); pass --overwrite")
     except (InputError, ParameterError) as exc:
         return _input_error(str(exc))
     _setup_logging(args.quiet)
-    out = args.out or pathlib.Path("out") / f"study_{pathlib.Path(args.case).stem}"
-    run_study(args.case, args.resolutions, out, device=args.device, overrides=overrides, parameter=parameter,
-              end_time=args.end_time, rrd=not args.no_rrd)
+    try:
+        run_study(args.case, args.resolutions, out, device=device, overrides=overrides, parameter=parameter,
+                  end_time=args.end_time, rrd=not args.no_rrd, overwrite=args.overwrite)
+    except InputError as exc:
+        return _input_error(str(exc))
+    except Terminated:
+        raise
+    except KeyboardInterrupt:
+        print(f"interrupted: the study's finished runs are in {out} (study.csv lists them)", file=sys.stderr)
+        return 130
     written = [str(out / n) for n in ("study.csv", "study_orders.json", "study.png") if (out / n).exists()]
     print("study written: " + ", ".join(written))
     return 0
@@ -201,11 +318,20 @@ def _paper(args, argv) -> int:
         unknown = sorted(only - set(keys))
         if unknown:
             return _input_error(f"--only: unknown run(s) {', '.join(unknown)} (valid: {', '.join(keys)})")
+    _init_warp(True)
     try:
         extra = parse_assignments(args.set)
-    except ParameterError as exc:
+        if not args.report_only:
+            _device_or_error(args.device)
+        if args.cases is not None:
+            from warpvofdp.paper.runs import find_cases_dir
+
+            find_cases_dir(args.cases)
+    except (InputError, ParameterError, FileNotFoundError) as exc:
         return _input_error(str(exc))
     out = args.out or pathlib.Path("out") / ("paper_quick" if args.quick else "paper")
+    if out.exists() and not out.is_dir():
+        return _input_error(f"--out: {out} exists and is not a folder")
     _setup_logging(True)   # the per-run lines are the progress display; warnings still show
     try:
         main_paper(out, quick=args.quick, device=args.device, only=only, rerun=args.rerun,
@@ -215,4 +341,9 @@ def _paper(args, argv) -> int:
                    say=(lambda line: None) if args.quiet else (lambda line: print(line, flush=True)))
     except (InputError, ParameterError, FileNotFoundError) as exc:
         return _input_error(str(exc))
+    except Terminated:
+        raise
+    except KeyboardInterrupt:
+        print(f"interrupted: the completed runs in {out} are kept (they are reused next time)", file=sys.stderr)
+        return 130
     return 0

@@ -28,6 +28,7 @@ import numpy as np
 import warp as wp
 
 from warpvofdp.grid import Grid
+from warpvofdp.guard import Guard
 from warpvofdp.kernels.diagnostics import NUM_ACC, core_diagnostic_names, record_core_kernel, timestep_kernel
 from warpvofdp.scene.core import Scene
 from warpvofdp.stages.stage import SimulationDiverged, Stage, StageContext
@@ -108,6 +109,14 @@ class Simulation:
         self._inv_dx64 = wp.types.vector(3, wp.float64)(*[1.0 / d for d in self.grid.spacing])
         self._graph = None
         self.status = RunStatus()
+        field_dt = scene.output.field_interval
+        self._next_output = field_dt if field_dt else math.inf   # simulated time of the next snapshot
+        self._resumed = False
+        # the blow-up guard (warpvofdp.guard): rows and stage arrays checked every guard_interval steps
+        self._guard = None
+        if scene.numerics.guard_interval > 0:
+            self._guard = Guard(self.stages, self.grid, device, self.diagnostic_names, scene.numerics)
+        self._guard_seen = 0
 
     def stage(self, name: str) -> Stage:
         """The stage called ``name`` (KeyError naming the stages this run has)."""
@@ -188,11 +197,32 @@ class Simulation:
                     self.launch_step()
 
     def read_diagnostics(self) -> np.ndarray:
-        """Rows written since the last read, shape (n, len(DIAGNOSTIC_NAMES)); resets the buffer (a host sync)."""
+        """Rows written since the last read, shape (n, len(diagnostic_names)); resets the buffer (a host sync)."""
         n = int(self.row.numpy()[0])
         rows = self.rows.numpy()[:n].copy()
         self.row.zero_()
+        self._guard_seen = 0
         return rows
+
+    def advance_guarded(self, steps: int) -> None:
+        """:meth:`advance` in pieces of ``numerics.guard_interval`` steps, the guard's checks after
+        each (a host read of the new rows and one integer per guarded array); raises
+        :class:`SimulationDiverged` naming what went wrong.  The same steps as :meth:`advance`."""
+        every = self.scene.numerics.guard_interval
+        if self._guard is None:
+            self.advance(steps)
+            return
+        done = 0
+        while done < steps:
+            k = min(every, steps - done)
+            self.advance(k)
+            done += k
+            n = int(self.row.numpy()[0])
+            rows = self.rows.numpy()[self._guard_seen:n].copy()
+            self._guard_seen = n
+            self._guard.check_rows(rows)
+            if rows.size:
+                self._guard.check_arrays(int(rows[-1, 0]), float(rows[-1, 1]))
 
     def stage_tables(self, time: float, step: int) -> dict[str, dict[str, np.ndarray]]:
         """The stages' per-sync tables (``on_sync``), merged by table name (may host-sync)."""
@@ -211,18 +241,27 @@ class Simulation:
 
     # ---- the loop ---------------------------------------------------------------------------
     def run(self, on_sync: Callable[[RunStatus, np.ndarray], None] | None = None,
-            on_output: Callable[[RunStatus], None] | None = None) -> RunStatus:
+            on_output: Callable[[RunStatus], None] | None = None,
+            on_checkpoint: Callable[[RunStatus], None] | None = None,
+            checkpoint_every: float | None = None, checkpoint_wall: float | None = None) -> RunStatus:
         """Step to ``end_time`` (or steady state); ``on_sync`` gets every batch of diagnostics
-        rows, ``on_output`` is called at field-output times (and at the end)."""
+        rows, ``on_output`` is called at field-output times (and at the end).
+
+        ``on_checkpoint`` is called after a sync (its rows and outputs written) at the first
+        sync at or after every ``checkpoint_every`` simulated seconds, every ``checkpoint_wall``
+        wall seconds, and at the end: the moment :meth:`checkpoint_state` is complete.  A run
+        restored with :meth:`restore_state` continues where the checkpoint was taken (no
+        initial output; wall time keeps counting from the checkpoint's)."""
         scene = self.scene
         end = scene.time.end_time
         interval = scene.output.sync_interval
         field_dt = scene.output.field_interval
-        next_output = field_dt if field_dt else math.inf
         status = self.status
-        start = wallclock.perf_counter()
-        if on_output:
+        start = wallclock.perf_counter() - status.wall_time_s
+        if on_output and not self._resumed:
             on_output(status)
+        next_checkpoint = status.time + checkpoint_every if checkpoint_every else math.inf
+        last_checkpoint_wall = wallclock.perf_counter()
         self.capture()
         while True:
             # a full batch only where it cannot pass the end or the next field output (dt may
@@ -230,9 +269,9 @@ class Simulation:
             # taken at the first step at or after its time
             growth = 1.0 if self._fixed_dt > 0.0 else DT_GROWTH  # a fixed dt cannot grow
             horizon = status.time + status.dt * interval * growth ** interval
-            target = min(end, next_output)
+            target = min(end, self._next_output)
             batch = interval if (status.step > 0 and horizon < target * (1 - 1e-12)) else 1
-            self.advance(batch)
+            self.advance_guarded(batch)
             rows = self.read_diagnostics()
             if rows.size and not np.all(np.isfinite(rows)):
                 bad = self.diagnostic_names[int(np.where(~np.isfinite(rows).all(axis=0))[0][0])]
@@ -255,10 +294,19 @@ class Simulation:
             if on_sync:
                 on_sync(status, rows)
             done = status.time >= end * (1 - 1e-12) or status.steady or status.dt <= 0.0
-            if on_output and (status.time >= next_output * (1 - 1e-12) or done):
+            if on_output and (status.time >= self._next_output * (1 - 1e-12) or done):
                 on_output(status)
-                while next_output <= status.time * (1 + 1e-12):
-                    next_output += field_dt if field_dt else math.inf
+                while self._next_output <= status.time * (1 + 1e-12):
+                    self._next_output += field_dt if field_dt else math.inf
+            if on_checkpoint:
+                now = wallclock.perf_counter()
+                if (done or status.time >= next_checkpoint * (1 - 1e-12)
+                        or (checkpoint_wall and now - last_checkpoint_wall >= checkpoint_wall)):
+                    status.wall_time_s = now - start
+                    on_checkpoint(status)
+                    last_checkpoint_wall = wallclock.perf_counter()
+                    while next_checkpoint <= status.time * (1 + 1e-12):
+                        next_checkpoint += checkpoint_every
             if done:
                 break
         wp.synchronize_device(self.device)
@@ -267,6 +315,44 @@ class Simulation:
             logger.info("steady state at t = %.4g s (change rate %.3g 1/s over the last sync window < %.3g)",
                         status.time, status.window_change_rate, scene.time.steady_tol)
         return status
+
+    # ---- checkpoint and restart -------------------------------------------------------------
+    _CLOCK = ("dt", "dt_prev", "time", "step_count")
+
+    def checkpoint_state(self) -> dict:
+        """Everything a restart needs, as host data (a device sync): the clock, the loop's next
+        output time and status, and every stage's :meth:`~warpvofdp.stages.stage.Stage.checkpoint_arrays`
+        and host state.  Taken between syncs (the diagnostics buffer is empty then)."""
+        wp.synchronize_device(self.device)
+        st = self.status
+        return {
+            "clock": {name: getattr(self, name).numpy().copy() for name in self._CLOCK},
+            "loop": {"next_output": self._next_output, "time": st.time, "step": st.step, "dt": st.dt,
+                     "steady": st.steady, "window_change_rate": st.window_change_rate,
+                     "wall_time_s": st.wall_time_s, "startup_s": st.startup_s, "last_row": st.last_row},
+            "stages": {s.name: {"arrays": {k: a.numpy().copy() for k, a in s.checkpoint_arrays().items()},
+                                "host": s.checkpoint_host()} for s in self.stages},
+        }
+
+    def restore_state(self, state: dict) -> None:
+        """Put a :meth:`checkpoint_state` back (same scene grid, stages and particle count): the
+        next :meth:`run` continues from it and reaches the uninterrupted run's state bit for bit
+        on the same device (the CPU's kernels are deterministic; GPU atomics may reorder sums)."""
+        names = [s.name for s in self.stages]
+        if sorted(state["stages"]) != sorted(names):
+            raise ValueError(f"the checkpoint holds the stages {sorted(state['stages'])}, this run {sorted(names)}")
+        for name in self._CLOCK:
+            getattr(self, name).assign(np.asarray(state["clock"][name]))
+        for stage in self.stages:
+            saved = state["stages"][stage.name]
+            stage.restore(saved["arrays"], saved["host"])
+        loop, st = state["loop"], self.status
+        self._next_output = float(loop["next_output"])
+        st.time, st.step, st.dt = float(loop["time"]), int(loop["step"]), float(loop["dt"])
+        st.steady, st.window_change_rate = bool(loop["steady"]), float(loop["window_change_rate"])
+        st.wall_time_s, st.startup_s = float(loop["wall_time_s"]), float(loop["startup_s"])
+        st.last_row = dict(loop["last_row"])
+        self._resumed = True
 
     def fields(self) -> dict[str, np.ndarray]:
         """All stages' cell-centred output fields (host copies)."""

@@ -1,6 +1,7 @@
 """The command line, through a subprocess, as a user runs it."""
 import json
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -170,8 +171,10 @@ def test_rerun_connect_streams_to_a_live_server_and_writes_the_file(tmp_path):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
+    # its own process group: `rerun` is a wrapper that starts the real server binary, which
+    # must go with it
     server = subprocess.Popen([exe, "--serve-grpc", "--port", str(port)], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)
+                              stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         time.sleep(2.0)
         out = tmp_path / "run"
@@ -180,5 +183,5 @@ def test_rerun_connect_streams_to_a_live_server_and_writes_the_file(tmp_path):
         assert proc.returncode == 0, proc.stderr[-2000:]
         assert (out / "duct_flow.rrd").stat().st_size > 0
     finally:
-        server.terminate()
+        os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=10)

@@ -22,7 +22,7 @@ class FakeRunCase:
     def __init__(self):
         self.calls = []
 
-    def __call__(self, case_path, *, overrides, out_dir, device, end_time, rrd):
+    def __call__(self, case_path, *, overrides, out_dir, device, end_time, rrd, overwrite=False):
         self.calls.append(
             dict(case_path=case_path, overrides=overrides, out_dir=out_dir,
                  device=device, end_time=end_time, rrd=rrd)
@@ -73,7 +73,7 @@ def test_csv(study):
         table = list(csv.reader(fh))
     metrics = sorted(["velocity_l2_error", "velocity_max_error", "pressure_drop_error",
                       "pressure_gradient", "late_metric"])
-    assert table[0] == ["resolution", "cells", "steps", "wall_time_s", *metrics]
+    assert table[0] == ["resolution", "cells", "steps", "wall_time_s", "device_name", *metrics]
     assert len(table) == 1 + len(RES)
     for line, r in zip(table[1:], RES):
         row = dict(zip(table[0], line))
@@ -81,6 +81,7 @@ def test_csv(study):
         assert int(row["cells"]) == r**3
         assert int(row["steps"]) == 10 * r
         assert float(row["wall_time_s"]) == 1e-4 * r**4  # repr round-trips exactly
+        assert row["device_name"] == "cpu"   # the fake's summary has no machine record: its device
         assert float(row["velocity_l2_error"]) == 3.0 * r**-2.0
         assert row["late_metric"] == ("1.0" if r == 16 else "")
 

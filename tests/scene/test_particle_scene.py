@@ -138,11 +138,27 @@ def test_placement_that_cannot_fit_fails_fast():
         ParticleSet(species=(SP,), groups=(RandomParticles(lo=(0, 0, 0), hi=(4e-3,) * 3, solids_fraction=0.7),)
                     ).arrays()
     assert err.value.field == "particles.groups[0].count"
-    # RSA forced at 0.45 (it jams near 0.38): stops after its bounded number of candidates
-    with pytest.raises(SceneError, match="random sequential addition placed"):
+    # RSA forced at 0.45, beyond its jamming fraction 0.38: refused before any placement work
+    with pytest.raises(SceneError, match="random sequential addition jams at 0.38: at most ~") as err:
         ParticleSet(species=(SP,), groups=(RandomParticles(lo=(0, 0, 0), hi=(4e-3,) * 3, solids_fraction=0.45,
                                                            method="rsa"),)).arrays()
+    assert err.value.field == "particles.groups[0].count"
+    # RSA at 0.34 (below jamming, beyond what its budget of candidates reaches in this box): stops
+    # after its bounded number of candidates, saying how many it placed
+    with pytest.raises(SceneError, match="random sequential addition placed"):
+        ParticleSet(species=(SP,), groups=(RandomParticles(lo=(0, 0, 0), hi=(4e-3,) * 3, solids_fraction=0.34,
+                                                           method="rsa"),)).arrays()
     assert time.perf_counter() - t0 < 30.0
+
+
+def test_an_impossible_count_is_refused_at_once():
+    """Ten million 0.4 mm spheres in a 0.04 m column: more than close packing could hold, refused
+    from the volumes alone (the placement would otherwise run for minutes and eat memory)."""
+    t0 = time.perf_counter()
+    with pytest.raises(SceneError, match="would fill .* close packing is 0.7405"):
+        ParticleSet(species=(SP,), groups=(RandomParticles(lo=(0, 0, 0), hi=(0.04,) * 3, count=10_000_000,
+                                                           method="lattice"),)).arrays()
+    assert time.perf_counter() - t0 < 5.0
 
 
 def test_force_coefficients_carried():

@@ -90,7 +90,8 @@ def run_cli(*args):
 
 
 def test_cli_misspelt_scene_field_is_one_line_and_exit_2(tmp_path):
-    r = run_cli("cases/single_bubble.py", "--set", "numerics.pressure_precondtioner=slab", "--out", str(tmp_path))
+    r = run_cli("cases/single_bubble.py", "--set", "numerics.pressure_precondtioner=slab", "--out", str(tmp_path),
+                "--quiet")
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: numerics.pressure_precondtioner")

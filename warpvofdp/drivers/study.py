@@ -5,7 +5,7 @@
 into ``out_dir``::
 
     res<r>/             one run directory per resolution (owned by run_case)
-    study.csv           resolution, cells, steps, wall_time_s, <metrics...>
+    study.csv           resolution, cells, steps, wall_time_s, device_name (the card), <metrics...>
     study_orders.json   {metric: {"pairwise": [p_1, ...], "fit": p}}
     study.png           error vs wall time, error vs resolution (log-log)
 
@@ -34,7 +34,7 @@ from warpvofdp.output.hdf5 import atomic_write_text
 logger = logging.getLogger(__name__)
 
 #: Leading columns of study.csv; metric columns follow, sorted by name.
-BASE_COLUMNS = ("resolution", "cells", "steps", "wall_time_s")
+BASE_COLUMNS = ("resolution", "cells", "steps", "wall_time_s", "device_name")
 ERROR_SUFFIX = "_error"
 
 
@@ -165,6 +165,7 @@ def _csv_text(rows: list[dict[str, Any]], metric_names: list[str]) -> str:
                 row.get("cells", ""),
                 row.get("steps", ""),
                 repr(float(row["wall_time_s"])) if "wall_time_s" in row else "",
+                row.get("machine", {}).get("device_name", row.get("device", "")),
                 *(repr(float(metrics[m])) if m in metrics else "" for m in metric_names),
             ]
         )
@@ -265,6 +266,7 @@ def run_study(
     rrd: bool = False,
     run_case: Callable[..., Mapping[str, Any]] | None = None,
     parameter: str = "resolution",
+    overwrite: bool = False,
 ) -> list[dict]:
     """Run ``case_path`` at each resolution; tabulate and plot error vs time.
 
@@ -283,6 +285,8 @@ def run_study(
     overrides:
         Case overrides (``key -> value`` strings) shared by all runs; not
         modified.  A ``parameter`` key in it is replaced per run.
+    overwrite:
+        Replace runs already in ``out_dir`` (passed to ``run_case``).
     parameter:
         The case parameter the study refines: the case's ``STUDY_PARAMETER``
         (the case protocol), whose description says what it counts.
@@ -329,6 +333,7 @@ def run_study(
             device=device,
             end_time=end_time,
             rrd=rrd,
+            overwrite=overwrite,
         )
         row = {**dict(summary), "resolution": r}
         row["metrics"] = dict(summary.get("metrics", {}))

@@ -149,6 +149,8 @@ class RunWriter:
         self.xdmf_path = self.out_dir / f"{case}.xdmf"
         self.diagnostic_names = list(diagnostic_names)
         self._snapshots: list[tuple[str, float, dict[str, np.dtype]]] = []
+        #: the step of the last field snapshot written (None before the first)
+        self.last_snapshot_step: int | None = None
         # point sets: name -> [(label, time, count, {array: (dtype, components)})]
         self._point_sets: dict[str, list[tuple[str, float, int, dict[str, tuple[np.dtype, int]]]]] = {}
 
@@ -311,6 +313,7 @@ class RunWriter:
         _append(self._times, np.array([float(time)]))
         self._file.flush()
         self._snapshots.append((label, float(time), {n: a.dtype for n, a in arrays.items()}))
+        self.last_snapshot_step = int(step)
         atomic_write_text(self.xdmf_path, self._xdmf())
         logger.debug("snapshot %s at t = %g s (step %d): %s", label, time, step, list(arrays))
 
@@ -366,6 +369,78 @@ class RunWriter:
                     item.text = f"{self.path.name}:/{set_name}/{label}/{key}"
         ET.indent(root)
         return '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+    # -- restart -----------------------------------------------------------
+    def state(self) -> dict:
+        """The file's extent now: the length of every growing dataset and the number of
+        snapshots of each series (what :meth:`resume` truncates back to)."""
+        self._check_open()
+        lengths = {}
+
+        def visit(name, obj):
+            if isinstance(obj, h5py.Dataset) and obj.maxshape and obj.maxshape[0] is None:
+                lengths[name] = int(obj.shape[0])
+
+        self._file.visititems(visit)
+        return {"growing": lengths, "snapshots": len(self._snapshots),
+                "point_sets": {name: len(series) for name, series in self._point_sets.items()}}
+
+    @classmethod
+    def resume(cls, out_dir: pathlib.Path, case: str, grid: Grid, diagnostic_names: list[str],
+               state: dict) -> RunWriter:
+        """Reopen ``<out_dir>/<case>.h5`` to append after a restart: every growing dataset is
+        cut back to its length in ``state`` (:meth:`state` at the checkpoint), and the field and
+        point snapshots written after it are removed, so the file continues as if the run had
+        never stopped."""
+        self = cls.__new__(cls)
+        self.out_dir = pathlib.Path(out_dir)
+        self.case, self.grid = case, grid
+        self.path = self.out_dir / f"{case}.h5"
+        self.xdmf_path = self.out_dir / f"{case}.xdmf"
+        self.diagnostic_names = list(diagnostic_names)
+        if not self.path.is_file():
+            raise FileNotFoundError(f"{self.path}: the run's HDF5 file is gone; it cannot be continued")
+        self._file = h5py.File(self.path, "r+")
+        f = self._file
+        try:
+            missing = [n for n in self.diagnostic_names if n not in f["diagnostics"]]
+            if missing:
+                raise ValueError(f"{self.path} has no diagnostics {missing}: not this run's file")
+            grown = []
+            f.visititems(lambda name, obj: grown.append(name) if isinstance(obj, h5py.Dataset)
+                         and obj.maxshape and obj.maxshape[0] is None else None)
+            for name in grown:   # a series begun after the checkpoint goes back to empty
+                f[name].resize((state["growing"].get(name, 0),))
+            for name in [n for n in f["fields"] if n != "times"]:
+                if int(name) >= state["snapshots"]:
+                    del f["fields"][name]
+            self._snapshots = []
+            self.last_snapshot_step = None
+            for name in sorted(n for n in f["fields"] if n != "times"):
+                g = f["fields"][name]
+                self._snapshots.append((name, float(g.attrs["time"]), {k: d.dtype for k, d in g.items()}))
+                self.last_snapshot_step = int(g.attrs["step"])
+            self._point_sets = {}
+            for set_name, count in state["point_sets"].items():
+                group = f[set_name]
+                for label in [n for n in group if n != "times"]:
+                    if int(label) >= count:
+                        del group[label]
+                series = self._point_sets.setdefault(set_name, [])
+                for label in sorted(n for n in group if n != "times"):
+                    g = group[label]
+                    n = int(g["positions"].shape[0])
+                    series.append((label, float(g.attrs["time"]), n,
+                                   {k: (d.dtype, 1 if d.ndim == 1 else 3) for k, d in g.items() if k != "positions"}))
+            self._diag = [f["diagnostics"][n] for n in self.diagnostic_names]
+            self._times = f["fields"]["times"]
+            f.flush()
+        except BaseException:
+            f.close()
+            raise
+        atomic_write_text(self.xdmf_path, self._xdmf())
+        logger.info("appending to %s from its checkpoint", self.path)
+        return self
 
     # -- closing -----------------------------------------------------------
     def close(self) -> None:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import logging
 import pathlib
+import uuid
 from typing import Any
 
 import numpy as np
@@ -32,17 +33,20 @@ class RerunLogger:
     created if missing.  Usable as a context manager.
     """
 
-    def __init__(self, path: pathlib.Path | None, application_id: str = "warpvofdp", connect_url: str | None = None):
+    def __init__(self, path: pathlib.Path | None, application_id: str = "warpvofdp", connect_url: str | None = None,
+                 recording_id: str | None = None):
         """``path``: the .rrd file (None: no file); ``connect_url``: also (or only) stream to a
         live viewer or gRPC server at that URL (``rerun+http://HOST:9876/proxy``; start the
-        viewer first with ``rerun``)."""
+        viewer first with ``rerun``); ``recording_id``: continue that recording (a restarted
+        run's second file, which the viewer merges with the first: ``rerun out/CASE/*.rrd``)."""
         import rerun as rr
 
         if path is None and connect_url is None:
             raise ValueError("RerunLogger needs a file path, a viewer URL or both")
         self._rr = rr
         self.path = pathlib.Path(path) if path is not None else None
-        self._rec = rr.RecordingStream(application_id)
+        self.recording_id = recording_id or str(uuid.uuid4())
+        self._rec = rr.RecordingStream(application_id, recording_id=self.recording_id)
         sinks = []
         if self.path is not None:
             self.path.parent.mkdir(parents=True, exist_ok=True)

@@ -91,7 +91,15 @@ def _table(header, rows) -> str:
 
 
 def _device_wall(r: RunResult) -> tuple[str, str]:
-    return r.summary.get("device", "?"), f"{r.summary.get('wall_time_s', math.nan):.1f} s"
+    """The card (or CPU) the run's wall time belongs to, and the wall time."""
+    s = r.summary
+    device = s.get("device", "?")
+    name = s.get("machine", {}).get("device_name")
+    if name and name.lower() != "cpu":
+        device = f"{device} ({name})"
+    elif name:
+        device = f"cpu ({s['machine'].get('cpu') or 'cpu'})"
+    return device, f"{s.get('wall_time_s', math.nan):.1f} s"
 
 
 def write_report(out: pathlib.Path, runs: list[PaperRun], quick: bool, command: str = "") -> pathlib.Path:

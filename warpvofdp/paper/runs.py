@@ -44,9 +44,14 @@ from warpvofdp.paper.table import FULL, QUICK, PaperRun, write_csv
 logger = logging.getLogger(__name__)
 
 def find_cases_dir(explicit: pathlib.Path | None = None) -> pathlib.Path:
-    """``explicit``, else ``./cases``, else the checkout's ``cases/`` next to the package."""
-    for d in ([explicit] if explicit else []) + [pathlib.Path("cases"), pathlib.Path(__file__).parent.parent / "cases"]:
-        if d is not None and (d / "single_bubble.py").is_file():
+    """``explicit`` (refused unless it holds the cases), else ``./cases``, else the checkout's
+    ``cases/`` beside the package."""
+    if explicit is not None:
+        if not (explicit / "single_bubble.py").is_file():
+            raise FileNotFoundError(f"--cases: {explicit} holds no single_bubble.py (the case files)")
+        return explicit
+    for d in (pathlib.Path("cases"), pathlib.Path(__file__).resolve().parents[2] / "cases"):
+        if (d / "single_bubble.py").is_file():
             return d
     raise FileNotFoundError("cases/single_bubble.py not found: run from the repository root or pass --cases DIR")
 
@@ -106,7 +111,8 @@ def run_set(out: pathlib.Path, runs: list[PaperRun], device: str = "auto", only:
         say(f"{head}: running ...")
         start = time.perf_counter()
         try:
-            summary = run_case(str(case_path), run.overrides, folder, device, end_time, rrd=rrd)
+            summary = run_case(str(case_path), run.overrides, folder, device, end_time, rrd=rrd,
+                               overwrite=True)   # reuse or rerun is decided above
         except SimulationDiverged as exc:
             say(f"{head}: FAILED after {time.perf_counter() - start:.1f} s: {exc}")
             continue

@@ -182,6 +182,12 @@ class Numerics:
     is the no-slip treatment of the tangential velocity: ``linear_ghost``
     (u_ghost = 2 u_wall - u_1, first-order *relative* error in the wall cell)
     or ``second_order`` (quadratic ghost through u_wall, u_1, u_2).
+
+    The blow-up guard checks the state every ``guard_interval`` steps (0: never): non-finite
+    values in any stage's state, a CFL number above ``guard_cfl``, a liquid fraction F outside
+    [-``guard_fraction_tolerance``, 1 + ``guard_fraction_tolerance``], particles outside the
+    domain; the run stops naming the stage, the quantity and the first offending cell or
+    particle (:mod:`warpvofdp.guard`).
     """
 
     precision: Literal["float32", "float64"] = "float32"
@@ -191,6 +197,9 @@ class Numerics:
     pressure_max_iter: int = 2000
     viscous_rtol: float = 1e-6
     viscous_max_iter: int = 500
+    guard_interval: int = 5
+    guard_cfl: float = 1.0
+    guard_fraction_tolerance: float = 1e-3
 
     def __post_init__(self):
         if self.precision not in ("float32", "float64"):
@@ -209,6 +218,10 @@ class Numerics:
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:
                 raise SceneError(f"numerics.{name}", f"must be a positive integer (got {v!r})")
+        if not isinstance(self.guard_interval, int) or self.guard_interval < 0:
+            raise SceneError("numerics.guard_interval", f"must be a whole number of steps >= 0 (got {self.guard_interval!r})")
+        _positive("numerics.guard_cfl", self.guard_cfl)
+        _positive("numerics.guard_fraction_tolerance", self.guard_fraction_tolerance)
 
 
 @dataclass(frozen=True)

@@ -45,6 +45,7 @@ from warpvofdp.scene.checks import SceneError, _finite_vector
 
 DRAG_LAWS = ("ergun_wen_yu", "none")
 SINGLE_SPHERE_DRAG = ("schiller_naumann",)
+RSA_JAMMING = 0.38           # the jamming fraction of 3-D random sequential addition (0.3841)
 RSA_LIMIT = 0.25             # "auto" switches from RSA to lattice + shake above this solids fraction
 RSA_ATTEMPTS_PER_PARTICLE = 60   # bound on the RSA work: candidates drawn per requested particle
 FCC_LIMIT = math.pi / (3.0 * math.sqrt(2.0))  # 0.7405, close packing
@@ -359,14 +360,34 @@ class RandomParticles:
         mean_volume = float(sum(fk * s.volume for fk, s in zip(f, species)))
         return int(round(self.solids_fraction * self.free_volume() / mean_volume))
 
+    def _check_feasible(self, prefix: str, n: int, species: tuple[Species, ...], fractions: np.ndarray) -> None:
+        """Refuse, before any placement work, a count that no placement can reach: more than
+        close packing (FCC, 0.7405) of the region, or, with random sequential addition, more
+        than its jamming limit (0.38): the message says how many would fit."""
+        if n == 0:
+            return
+        mean_volume = float(sum(f * s.volume for f, s in zip(fractions, species)))
+        free = self.free_volume()
+        asked = n * mean_volume / free
+        rsa = self.method == "rsa" or (self.method == "auto" and asked <= RSA_LIMIT)
+        limit, how = (RSA_JAMMING, "random sequential addition jams at") if rsa else (FCC_LIMIT, "close packing is")
+        if asked > limit:
+            fit = int(limit * free / mean_volume)
+            hint = " (method='lattice' packs denser)" if rsa else ""
+            raise SceneError(f"{prefix}.count", f"{n} particles would fill {asked:.3g} of the region's "
+                                                f"{free:.3g} m^3, and {how} {limit:.4g}: at most ~{fit} particles "
+                                                f"fit{hint}")
+
     def generate(self, prefix: str, species: tuple[Species, ...],
                  obstacles: tuple[np.ndarray, np.ndarray]) -> ParticleArrays:
         n = self.number(species)
-        rng = np.random.default_rng(self.seed)
         fractions = self._fractions(prefix, len(species))
+        self._check_feasible(prefix, n, species, fractions)
+        rng = np.random.default_rng(self.seed)
         kinds = rng.choice(len(species), size=n, p=fractions).astype(np.int32)
         radius_of = np.array([s.diameter for s in species]) / 2.0
-        phi = float(sum(species[k].volume for k in kinds)) / self.free_volume() if n else 0.0
+        volume_of = np.array([s.volume for s in species])
+        phi = float(np.sum(volume_of[kinds])) / self.free_volume() if n else 0.0
         method = self.method if self.method != "auto" else ("rsa" if phi <= RSA_LIMIT else "lattice")
         lo, hi = np.asarray(self.lo, dtype=np.float64), np.asarray(self.hi, dtype=np.float64)
         spheres = [(np.asarray(s.centre, dtype=np.float64), float(s.radius)) for s in self.exclude]

@@ -32,6 +32,7 @@ The scene calls :func:`validate_interface`; errors name the field ("interface[1]
 """
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 from typing import Literal, Sequence
@@ -41,6 +42,8 @@ import numpy as np
 from warpvofdp.scene.checks import FACE_NAMES, SceneError, _finite_vector
 
 Phase = Literal["gas", "liquid"]
+logger = logging.getLogger(__name__)
+
 MAX_SPLIT = 4           # octree levels for cells cut by several shapes
 _GAUSS_NODES = 12       # Gauss-Legendre nodes per breakpoint interval (sphere slices)
 AXES = {"x": 0, "y": 1, "z": 2, 0: 0, 1: 1, 2: 2}
@@ -315,11 +318,26 @@ def validate_interface(scene) -> None:
             raise SceneError(f"{prefix}.phase", "a gas shape needs a gas (scene.gas is None)")
         if shape.classify(dlo[None], dhi[None])[0] == 0:
             raise SceneError(prefix, f"lies outside the domain [{tuple(dlo)}, {tuple(dhi)}] m")
+        if isinstance(shape, Sphere):
+            _warn_odd_sphere(prefix, shape, dlo, dhi, min(L / n for L, n in zip(d.lengths, d.cells) if n > 1))
     if shapes and scene.gas is None:
         raise SceneError("interface", "shapes need a gas (scene.gas is None: no VOF stage is built)")
     if scene.gas is not None and scene.time.cfl > 0.5:
         raise SceneError("time.cfl", f"must be <= 0.5 with a gas (got {scene.time.cfl!r}): the split VOF "
                                      "advection stays in [0, 1] for sum_d |u_d| dt / dx_d <= 1/2")
+
+
+def _warn_odd_sphere(prefix: str, sphere: Sphere, dlo, dhi, dx: float) -> None:
+    """Valid but odd: a sphere cut by the domain's faces (its cut part is simply not there), or
+    one resolved by fewer than 5 cells per diameter (curvature and rise velocity unreliable)."""
+    lo, hi = sphere.bounds()
+    if np.any(lo < dlo) or np.any(hi > dhi):
+        inside = float(sphere.fraction(dlo[None], dhi[None])[0] * np.prod(dhi - dlo)) / sphere.volume()
+        logger.warning("%s: the sphere reaches beyond the domain; %.1f %% of its volume is cut off", prefix,
+                       100.0 * (1.0 - inside))
+    if 2.0 * sphere.radius < 5.0 * dx:
+        logger.warning("%s: %.2g cells per diameter (dx = %.3g m): below ~5 its curvature and motion are not "
+                       "resolved", prefix, 2.0 * sphere.radius / dx, dx)
 
 
 # ---------------------------------------------------------------------------------------

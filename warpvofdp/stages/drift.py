@@ -63,6 +63,12 @@ class DriftStage(Stage):
         """The last step's N_d and X_d."""
         return {"last": self.last}
 
+    def checkpoint_host(self) -> dict:
+        return {"history": self.history}
+
+    def restore_host(self, host: dict) -> None:
+        self.history = [dict(row) for row in host["history"]]
+
     def summary(self) -> dict:
         n, x = (float(v) for v in self.last.numpy())
         z = self.zone

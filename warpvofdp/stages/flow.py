@@ -44,7 +44,7 @@ from warpvofdp.solvers.linear import ConjugateGradient, JacobiPreconditioner
 from warpvofdp.solvers.pressure import PoissonOperator, make_pressure_preconditioner
 from warpvofdp.scene.core import Scene
 from warpvofdp.scene.coupling import two_way_coupled
-from warpvofdp.stages.stage import Stage, StageContext
+from warpvofdp.stages.stage import Guarded, Stage, StageContext
 
 logger = logging.getLogger(__name__)
 
@@ -361,7 +361,22 @@ class FlowStage(Stage):
         out["pressure"] = self.p
         if self.eps is not None:
             out.update(liquid_fraction=self.eps, liquid_fraction_old=self.eps_old)
+        if self._u_ref is not None:   # the steady-state test's reference velocities
+            out.update({f"steady_reference_{'xyz'[c]}": self._u_ref[c] for c in range(3)})
         return out
+
+    def guard_arrays(self) -> dict:
+        """u, v, w and p must stay finite (the CFL bound is the loop's, from the diagnostics)."""
+        out = {f"velocity_{'xyz'[c]}": Guarded(self.u[c], where=f"face_{'xyz'[c]}") for c in range(3)}
+        out["pressure"] = Guarded(self.p)
+        return out
+
+    def checkpoint_host(self) -> dict:
+        return {"window_t0": self._window_t0} if self._u_ref is not None else {}
+
+    def restore_host(self, host: dict) -> None:
+        if self._u_ref is not None:
+            self._window_t0 = float(host["window_t0"])
 
     # ---- host-side views (output intervals only) -------------------------------------------
     def cell_velocity(self) -> list[np.ndarray]:

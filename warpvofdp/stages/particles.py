@@ -90,7 +90,7 @@ from warpvofdp.kernels.collisions import (A_LIMIT_STEPS, A_MAX_CANDIDATES, A_SKI
 from warpvofdp.kernels.particles import DIAGNOSTIC_NAMES, kick_kernel, reach_kernels, summary_kernels
 from warpvofdp.scene.particles import ParticleSet
 from warpvofdp.stages.coupling import FluidForces
-from warpvofdp.stages.stage import RerunLayout, SimulationDiverged, Stage, StageContext
+from warpvofdp.stages.stage import Guarded, RerunLayout, SimulationDiverged, Stage, StageContext
 
 logger = logging.getLogger(__name__)
 
@@ -394,6 +394,20 @@ class ParticleStage(Stage):
         out["particles"] = self.count
         out["moving"] = int(self.moving_host.sum())
         return out
+
+    def guard_arrays(self) -> dict:
+        """Positions inside the domain box (to 1e-6 of its size), velocities finite."""
+        lo, hi = np.array(self.lo), np.array(self.hi)
+        slack = 1e-6 * float(np.max(hi - lo))
+        return {"positions": Guarded(self.x, tuple(lo - slack), tuple(hi + slack), "particle"),
+                "velocities": Guarded(self.v, where="particle")}
+
+    def checkpoint_host(self) -> dict:
+        """The per-sync rows so far (time, step, totals, energies)."""
+        return {"history": self.history}
+
+    def restore_host(self, host: dict) -> None:
+        self.history = [dict(row) for row in host["history"]]
 
     # ---- host-side access (tests, output) -------------------------------------------------------
     def host_state(self) -> dict[str, np.ndarray]:

@@ -14,7 +14,7 @@ from warpvofdp.kernels.diagnostics import (ACC_MAXU0, ACC_SPEED2, NUM_ACC, VELOC
                                            record_velocity_kernel, reduction_kernels)
 from warpvofdp.kernels.prescribed import enright_kernel, scale_kernel, vec3d
 from warpvofdp.scene.prescribed import convective_dt_limit
-from warpvofdp.stages.stage import Stage, StageContext
+from warpvofdp.stages.stage import Guarded, Stage, StageContext
 
 
 class PrescribedFlowStage(Stage):
@@ -85,6 +85,13 @@ class PrescribedFlowStage(Stage):
                   device=self.device)
         wp.launch(self._record, dim=1, inputs=[acc, self.context.dt64, float(self.grid.num_cells), rows, row, column],
                   device=self.device)
+
+    def guard_arrays(self) -> dict:
+        return {f"velocity_{'xyz'[c]}": Guarded(self.u[c], where=f"face_{'xyz'[c]}") for c in range(3)}
+
+    def checkpoint_arrays(self) -> dict:
+        """The face velocities of the last step (they set the next step's CFL limit)."""
+        return {f"velocity_{'xyz'[c]}": self.u[c] for c in range(3)}
 
     def dt_limit(self) -> float:
         """The Courant limit of the field's largest speeds (constant over the run)."""

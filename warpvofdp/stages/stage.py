@@ -54,6 +54,13 @@ Hooks, in the order the loop calls them:
 ``checkpoint_arrays() -> {name: wp.array}``
     The device arrays that hold the stage's state between steps: with the context's
     clock they are everything a restart must restore (written and read by name).
+``guard_arrays() -> {name: Guarded}``
+    The arrays the blow-up guard scans every ``numerics.guard_interval`` steps, each with
+    its bounds and where its entries live (:mod:`warpvofdp.guard`).
+``checkpoint_host() -> dict`` and ``restore_host(host)``
+    The stage's host-side state between syncs (bubble tracks and ids, the per-sync series
+    a case's metrics read): plain values, lists, dicts and NumPy arrays.  ``restore``
+    puts both back (a restarted run then continues bit for bit).
 """
 from __future__ import annotations
 
@@ -64,6 +71,11 @@ import numpy as np
 import warp as wp
 
 from warpvofdp.grid import Grid
+
+
+def host_shape(a: wp.array) -> tuple[int, ...]:
+    """The NumPy shape of ``a.numpy()`` without the copy (a vector dtype adds its length)."""
+    return tuple(a.shape) + tuple(getattr(a.dtype, "_shape_", ()))
 
 
 class SimulationDiverged(RuntimeError):
@@ -97,6 +109,19 @@ class StageContext:
             return cls(scene=scene, grid=grid, device=device, real=real,
                        dt=wp.array([dt], dtype=real), dt64=wp.array([dt], dtype=wp.float64),
                        time=wp.zeros(1, dtype=wp.float64), step_count=wp.zeros(1, dtype=wp.int32))
+
+
+@dataclass
+class Guarded:
+    """An array the guard scans: entries must be finite and inside [``lo``, ``hi``] (floats, or
+    per-component 3-tuples for a vec3 array); ``where`` says what an index is: ``cell`` (a
+    ghosted cell), ``face_x`` / ``face_y`` / ``face_z`` (a ghosted face of that component) or
+    ``particle``."""
+
+    array: wp.array
+    lo: float | tuple = -math.inf
+    hi: float | tuple = math.inf
+    where: str = "cell"
 
 
 @dataclass
@@ -164,3 +189,27 @@ class Stage:
 
     def checkpoint_arrays(self) -> dict[str, wp.array]:
         return {}
+
+    def guard_arrays(self) -> dict[str, Guarded]:
+        return {}
+
+    def checkpoint_host(self) -> dict:
+        return {}
+
+    def restore_host(self, host: dict) -> None:
+        return None
+
+    def restore(self, arrays: dict[str, np.ndarray], host: dict) -> None:
+        """Copy ``arrays`` (host copies, by the names of :meth:`checkpoint_arrays`) into the
+        device arrays, then the host state (:meth:`restore_host`)."""
+        targets = self.checkpoint_arrays()
+        missing = sorted(set(targets) - set(arrays))
+        if missing:
+            raise ValueError(f"stage {self.name}: the checkpoint lacks {', '.join(missing)}")
+        for name, target in targets.items():
+            value = np.asarray(arrays[name])
+            if value.shape != host_shape(target):
+                raise ValueError(f"stage {self.name}: {name} has shape {value.shape} in the checkpoint, "
+                                 f"{host_shape(target)} in this run (another grid or particle count?)")
+            target.assign(value)
+        self.restore_host(host)

@@ -21,12 +21,17 @@ from typing import Callable
 class StageKind:
     """``name`` of the stage it builds; ``factory`` as ``"module:Class"`` under
     :mod:`warpvofdp.stages` (or a class, e.g. a test's own stage); ``wanted(scene) -> bool``;
-    ``needs`` the names of the stages passed to the constructor."""
+    ``needs`` the names of the stages passed to the constructor; ``words_per_cell`` and
+    ``bytes_per_particle`` bound the device memory the stage allocates (field-precision words
+    per ghosted cell, bytes per particle: upper bounds of what the CPU build allocates,
+    checked by a test), for the estimate made before anything is allocated."""
 
     name: str
     factory: str | type
     wanted: Callable[[object], bool] = lambda scene: True
     needs: tuple[str, ...] = ()
+    words_per_cell: int = 0
+    bytes_per_particle: int = 0
 
     def load(self) -> type:
         """The stage class (its module imported now)."""
@@ -41,16 +46,37 @@ def _particles_in_fluid(scene) -> bool:
 
 
 STAGE_KINDS: tuple[StageKind, ...] = (
-    StageKind("prescribed_flow", "prescribed:PrescribedFlowStage", lambda s: s.prescribed_flow is not None),
-    StageKind("vof", "vof:VOFStage", lambda s: s.gas is not None, needs=("prescribed_flow", "flow")),
+    StageKind("prescribed_flow", "prescribed:PrescribedFlowStage", lambda s: s.prescribed_flow is not None,
+              words_per_cell=12),
+    StageKind("vof", "vof:VOFStage", lambda s: s.gas is not None, needs=("prescribed_flow", "flow"),
+              words_per_cell=24),
     StageKind("surface_tension", "surface_tension:SurfaceTension",
-              lambda s: s.gas is not None and s.surface_tension > 0.0 and s.has_flow_solve, needs=("vof", "flow")),
-    StageKind("particles", "particles:ParticleStage", lambda s: s.particles is not None, needs=("flow",)),
-    StageKind("coupling", "coupling:CouplingStage", _particles_in_fluid, needs=("particles", "flow")),
+              lambda s: s.gas is not None and s.surface_tension > 0.0 and s.has_flow_solve, needs=("vof", "flow"),
+              words_per_cell=8),
+    StageKind("particles", "particles:ParticleStage", lambda s: s.particles is not None, needs=("flow",),
+              bytes_per_particle=512),
+    StageKind("coupling", "coupling:CouplingStage", _particles_in_fluid, needs=("particles", "flow"),
+              words_per_cell=12),
     StageKind("drift", "drift:DriftStage",
               lambda s: s.particles is not None and s.particles.drift_zone is not None, needs=("particles",)),
-    StageKind("flow", "flow:FlowStage", lambda s: s.has_flow_solve),
+    StageKind("flow", "flow:FlowStage", lambda s: s.has_flow_solve, words_per_cell=64),
 )
+
+
+def estimate_device_bytes(scene, kinds: list[StageKind] | None = None) -> int:
+    """An upper bound of the device memory [bytes] the stages of ``scene`` allocate, from the
+    table's per-cell and per-particle figures and the particles' hash grid; computed from the
+    scene alone (nothing allocated on the device)."""
+    kinds = kinds_for(scene) if kinds is None else kinds
+    itemsize = 4 if scene.numerics.precision == "float32" else 8
+    ghosted = 1
+    for n in scene.domain.cells:
+        ghosted *= n + 2
+    total = ghosted * itemsize * sum(k.words_per_cell for k in kinds)
+    if scene.particles is not None:
+        count = scene.particles.count
+        total += count * sum(k.bytes_per_particle for k in kinds) + 8 * 128 ** 3   # + the hash grid's cells
+    return total
 
 
 def kinds_for(scene, kinds: tuple[StageKind, ...] = STAGE_KINDS) -> list[StageKind]:

@@ -38,7 +38,7 @@ from warpvofdp.kernels.vof import (ACC_GAS, ACC_GAS0, ACC_RUN_CLIP, ACC_RUN_DRIF
 from warpvofdp.kernels.vof_fraction import advect_fraction_kernel, fluid_start_kernel
 from warpvofdp.scene.core import FACE_NAMES
 from warpvofdp.scene.shapes import liquid_fraction, vof_options
-from warpvofdp.stages.stage import RerunLayout, Stage, StageContext
+from warpvofdp.stages.stage import Guarded, RerunLayout, Stage, StageContext
 
 logger = logging.getLogger(__name__)
 
@@ -392,10 +392,28 @@ class VOFStage(Stage):
     def checkpoint_arrays(self) -> dict:
         """F (cell-centred with ghosts), the sweep-order phase, the running gas-volume sums; with a
         fluid fraction the fraction the fluxes were last advected with and that step's dt."""
-        out = {"liquid_fraction": self.F, "sweep_phase": self.phase, "accumulators": self.acc}
+        out = {"liquid_fraction": self.F, "liquid_fraction_other": self._F_other, "sweep_phase": self.phase,
+               "accumulators": self.acc}
         if self.eps is not None:
             out.update(fluid_fraction_swept=self._e[0], fluid_fraction_swept_other=self._e[1], dt_last=self._dt_last)
         return out
+
+    def guard_arrays(self) -> dict:
+        """F within [-tol, 1 + tol] (the sweeps clip to [0, 1]: beyond the tolerance the advection broke)."""
+        tol = self.scene.numerics.guard_fraction_tolerance
+        return {"liquid_fraction": Guarded(self.F, -tol, 1.0 + tol)}
+
+    def checkpoint_host(self) -> dict:
+        """The bubble tracks (ids, centroids, radii of the last sync), the next free id, and every
+        sync's bubble table so far (the case metrics' series)."""
+        return {"tracks": [[tid, c, r] for tid, c, r in self._tracks], "next_id": self._next_id,
+                "last_bubbles": self.last_bubbles, "bubble_history": self.bubble_history}
+
+    def restore_host(self, host: dict) -> None:
+        self._tracks = [(int(tid), np.asarray(c, dtype=np.float64), float(r)) for tid, c, r in host["tracks"]]
+        self._next_id = int(host["next_id"])
+        self.last_bubbles = dict(host["last_bubbles"])
+        self.bubble_history = [dict(rows) for rows in host["bubble_history"]]
 
     def on_sync_rerun(self, time: float, step: int, rerun) -> None:
         """Each bubble's height [m] and rise velocity [m/s] of this sync, as the time series
