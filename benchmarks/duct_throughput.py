@@ -31,7 +31,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.resolutions:
             s = run_case(str(ROOT / "cases" / "duct_flow.py"), {"resolution": str(n), "viscous": args.viscous, **extra},
-                         pathlib.Path(tmp) / f"n{n}", device=args.device, end_time=args.end_time, rrd=False)
+                         pathlib.Path(tmp) / f"n{n}", device=args.device, end_time=args.end_time, rrd=False,
+                         overwrite=True)
             row = {k: s[k] for k in ("device", "precision", "viscous", "cells", "steps", "wall_time_s",
                                      "cell_steps_per_s", "mean_pressure_iterations", "end_time", "steady")}
             row["resolution"] = n

@@ -148,7 +148,7 @@ def main() -> int:
         resolution = max(2, round(int(overrides.get("resolution", "20")) * args.scale))
         summary = run_case(str(ROOT / case), {**overrides, "resolution": str(resolution), "field_interval": "0"},
                            folder, device=args.device,
-                           end_time=args.end_time, rrd=False)
+                           end_time=args.end_time, rrd=False, overwrite=True)
         wall = time.perf_counter() - t0
         h5 = next(folder.glob("*.h5"))
         history = history_from_h5(h5)

@@ -135,7 +135,7 @@ def run_duct(resolution, name, device, precision):
         s = run_case(str(ROOT / "cases" / "duct_flow.py"),
                      {"resolution": str(resolution), "numerics.pressure_preconditioner": name,
                       "numerics.precision": precision},
-                     pathlib.Path(tmp) / name, device=device, rrd=False)
+                     pathlib.Path(tmp) / name, device=device, rrd=False, overwrite=True)
     return {"preconditioner": name, "resolution": resolution, "steps": s["steps"],
             "mean_pressure_iterations": s["mean_pressure_iterations"], "wall_time_s": s["wall_time_s"],
             "startup_s": s["startup_s"], "cell_steps_per_s": s["cell_steps_per_s"],

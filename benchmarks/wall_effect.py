@@ -63,7 +63,7 @@ def main() -> int:
                 continue
         t0 = time.perf_counter()
         summary = run_case(str(ROOT / "cases" / "single_bubble.py"), overrides, folder, device=args.device,
-                           end_time=args.end_time, rrd=False)
+                           end_time=args.end_time, rrd=False, overwrite=True)
         wall = time.perf_counter() - t0
         for h5 in folder.glob("*.h5"):
             h5.unlink()
