@@ -21,6 +21,7 @@ warpvofdp: DNS of gas-liquid-solid flows (VOF + discrete particles) on NVIDIA Wa
   python -m warpvofdp CASE.py --params                  list its parameters
   python -m warpvofdp study CASE.py --resolutions 10 20 40   error against run time
   python -m warpvofdp paper [--quick] [--only a,f,coaxial] [--report-only]   the paper's Results
+  python -m warpvofdp bench [--case CASE.py | --grid N | --sweep]    step cost by stage
 
 Output goes to --out (default out/<case>): <case>.h5 (fields, diagnostics),
 <case>.xdmf (open in ParaView), <case>.rrd (Rerun), summary.json.
@@ -183,9 +184,74 @@ def threading_main() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
+def make_bench_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m warpvofdp bench",
+        description="Time the step of a case (--case) or of the bubble swarm at N^3 cells (--grid N; "
+                    "cases/bubble_swarm.py) after warm-up: ms per step, cell-steps/s, particle-steps/s, "
+                    "collisions/s, pressure iterations, launches and bytes moved per step, per stage; "
+                    "--sweep runs the swarm at 64^3 ... 384^3 (16^3 ... 32^3 on a CPU).")
+    parser.add_argument("--case", default=None, help="case file  [cases/bubble_swarm.py]")
+    parser.add_argument("--grid", type=int, default=None, metavar="N", help="the swarm's cells per side")
+    parser.add_argument("--sweep", action="store_true", help="the swarm at a series of grids")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="as for a run")
+    parser.add_argument("--device", default="auto", help="auto, cpu, cuda or cuda:N  [auto]")
+    parser.add_argument("--warmup", type=int, default=10, help="captured steps before timing  [10]")
+    parser.add_argument("--steps", type=int, default=20, help="captured steps timed  [20]")
+    parser.add_argument("--profile", type=int, default=3, help="eager steps of the per-stage profile  [3]")
+    parser.add_argument("--json", type=pathlib.Path, default=None, metavar="FILE", help="also write the figures")
+    parser.add_argument("--quiet", action="store_true", help="warnings only")
+    return parser
+
+
+def _bench(args) -> int:
+    from warpvofdp.drivers.bench import bench, sweep_sizes, table
+    from warpvofdp.drivers.run import InputError, build_scene, check_memory, load_case
+    from warpvofdp.output.hdf5 import strict_json_value
+    from warpvofdp.scene.params import ParameterError, parse_assignments
+
+    _init_warp(args.quiet)
+    swarm = pathlib.Path(__file__).resolve().parents[1] / "cases" / "bubble_swarm.py"
+    try:
+        overrides = parse_assignments(args.set)
+        if args.case and (args.grid or args.sweep):
+            raise InputError("bench: --case, or --grid / --sweep (the swarm), not both")
+        for name in ("warmup", "steps", "profile"):
+            if getattr(args, name) < 1:
+                raise InputError(f"--{name}: must be a positive number of steps")
+        device = _device_or_error(args.device)
+        case = load_case(args.case or (swarm if swarm.is_file() else "cases/bubble_swarm.py"))
+        grids = sweep_sizes(device) if args.sweep else [args.grid]
+        scenes = []
+        for n in grids:
+            scene, _ = build_scene(case, {**overrides, **({"resolution": str(n)} if n else {})})
+            try:
+                check_memory(scene, device)
+            except InputError:
+                if not args.sweep:
+                    raise
+                continue   # the sweep stops where the device's memory does
+            scenes.append(scene)
+    except (InputError, ParameterError) as exc:
+        return _input_error(str(exc))
+    _setup_logging(args.quiet)
+    results = []
+    for scene in scenes:
+        result = bench(scene, device, warmup=args.warmup, steps=args.steps, profile=args.profile)
+        results.append(result)
+        print(table(result), flush=True)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(strict_json_value({"command": "python -m warpvofdp " + " ".join(sys.argv[1:]),
+                                                           "results": results}), indent=2) + "\n")
+    return 0
+
+
 def _dispatch(argv: list[str]) -> int:
     if argv and argv[0] == "study":
         return _study(make_study_parser().parse_args(argv[1:]))
+    if argv and argv[0] == "bench":
+        return _bench(make_bench_parser().parse_args(argv[1:]))
     if argv and argv[0] == "paper":
         return _paper(make_paper_parser().parse_args(argv[1:]), argv)
     return _run(make_parser().parse_args(argv))

@@ -18,6 +18,7 @@ only then.
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import time as wallclock
@@ -39,6 +40,11 @@ __all__ = ["Simulation", "RunStatus", "SimulationDiverged", "resolve_device"]
 logger = logging.getLogger(__name__)
 
 DT_GROWTH = 1.05  # largest ratio of consecutive adaptive steps
+
+
+@contextlib.contextmanager
+def _no_part(name: str):
+    yield
 
 
 @dataclass
@@ -148,25 +154,33 @@ class Simulation:
         return tuple(names)
 
     # ---- one step, device only --------------------------------------------------------------
-    def launch_step(self) -> None:
-        """Launch the kernels of one step (what :meth:`capture` records; :meth:`advance` replays)."""
-        self.acc.zero_()
+    def launch_step(self, part: Callable[[str], contextlib.AbstractContextManager] | None = None) -> None:
+        """Launch the kernels of one step (what :meth:`capture` records; :meth:`advance` replays).
+
+        ``part(name)``, for a profiler (``python -m warpvofdp bench``): a context manager entered
+        around each stage's ``step`` (named by the stage) and around the loop's own work
+        (``"loop"``: dt choice, reductions, the diagnostics row)."""
+        part = part or _no_part
+        with part("loop"):
+            self.acc.zero_()
+            for stage in self.stages:
+                stage.velocity_maxima(self.acc)
+            t = self.scene.time
+            wp.launch(self._choose_dt, dim=1,
+                      inputs=[self.acc, self._inv_dx64, self._fixed_dt, t.cfl, self._dt_viscous, self._dt_max,
+                              self._dt_first, DT_GROWTH, t.end_time, self.time, self.dt, self.dt_prev],
+                      device=self.device)
+            for stage in self.stages:
+                stage.begin_step()
         for stage in self.stages:
-            stage.velocity_maxima(self.acc)
-        t = self.scene.time
-        wp.launch(self._choose_dt, dim=1,
-                  inputs=[self.acc, self._inv_dx64, self._fixed_dt, t.cfl, self._dt_viscous, self._dt_max,
-                          self._dt_first, DT_GROWTH, t.end_time, self.time, self.dt, self.dt_prev],
-                  device=self.device)
-        for stage in self.stages:
-            stage.begin_step()
-        for stage in self.stages:
-            stage.step()
-        wp.launch(self._record, dim=1,
-                  inputs=[self.acc, self._inv_dx64, self.dt_prev, self.time, self.step_count, self.row, self.rows],
-                  device=self.device)
-        for stage, column in self._stage_columns:
-            stage.record(self.rows, self.row, column)
+            with part(stage.name):
+                stage.step()
+        with part("loop"):
+            wp.launch(self._record, dim=1,
+                      inputs=[self.acc, self._inv_dx64, self.dt_prev, self.time, self.step_count, self.row,
+                              self.rows], device=self.device)
+            for stage, column in self._stage_columns:
+                stage.record(self.rows, self.row, column)
 
     def capture(self) -> None:
         """Capture one step in a graph, replayed every step (eager launches if capture fails).

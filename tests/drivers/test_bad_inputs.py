@@ -56,6 +56,9 @@ BAD = [
     ("paper-cases", ["paper", "--quick", "--cases", "/nonexistent", "--out", "{out}"], "--cases: /nonexistent"),
     ("paper-only", ["paper", "--quick", "--only", "z", "--out", "{out}"], "--only: unknown run(s) z"),
     ("paper-factor", ["paper", "--quick", "--end-time-factor", "2", "--out", "{out}"], "--end-time-factor"),
+    ("bench-case-and-grid", ["bench", "--case", DUCT, "--grid", "8", "--json", "{out}/b.json"], "not both"),
+    ("bench-steps", ["bench", "--grid", "8", "--steps", "0", "--json", "{out}/b.json"], "--steps: must be"),
+    ("bench-device", ["bench", "--grid", "8", "--device", "bogus", "--json", "{out}/b.json"], "--device: unknown"),
 ]
 
 

@@ -309,6 +309,7 @@ def validate_interface(scene) -> None:
     d = scene.domain
     dlo = np.asarray(d.origin, float)
     dhi = dlo + np.asarray(d.lengths, float)
+    odd: list[tuple[str, str]] = []
     for i, shape in enumerate(shapes):
         prefix = f"interface[{i}]"
         if not isinstance(shape, SHAPES):
@@ -319,25 +320,45 @@ def validate_interface(scene) -> None:
         if shape.classify(dlo[None], dhi[None])[0] == 0:
             raise SceneError(prefix, f"lies outside the domain [{tuple(dlo)}, {tuple(dhi)}] m")
         if isinstance(shape, Sphere):
-            _warn_odd_sphere(prefix, shape, dlo, dhi, min(L / n for L, n in zip(d.lengths, d.cells) if n > 1))
+            odd += _odd_sphere(prefix, shape, dlo, dhi, min(L / n for L, n in zip(d.lengths, d.cells) if n > 1))
     if shapes and scene.gas is None:
         raise SceneError("interface", "shapes need a gas (scene.gas is None: no VOF stage is built)")
+    _warn_once(odd)
     if scene.gas is not None and scene.time.cfl > 0.5:
         raise SceneError("time.cfl", f"must be <= 0.5 with a gas (got {scene.time.cfl!r}): the split VOF "
                                      "advection stays in [0, 1] for sum_d |u_d| dt / dx_d <= 1/2")
 
 
-def _warn_odd_sphere(prefix: str, sphere: Sphere, dlo, dhi, dx: float) -> None:
+def _odd_sphere(prefix: str, sphere: Sphere, dlo, dhi, dx: float) -> list[tuple[str, str]]:
     """Valid but odd: a sphere cut by the domain's faces (its cut part is simply not there), or
-    one resolved by fewer than 5 cells per diameter (curvature and rise velocity unreliable)."""
+    one resolved by fewer than 5 cells per diameter (curvature and rise velocity unreliable).
+    (kind, message) pairs."""
+    out = []
     lo, hi = sphere.bounds()
     if np.any(lo < dlo) or np.any(hi > dhi):
         inside = float(sphere.fraction(dlo[None], dhi[None])[0] * np.prod(dhi - dlo)) / sphere.volume()
-        logger.warning("%s: the sphere reaches beyond the domain; %.1f %% of its volume is cut off", prefix,
-                       100.0 * (1.0 - inside))
+        out.append(("cut", f"{prefix}: the sphere reaches beyond the domain; {100.0 * (1.0 - inside):.1f} % of its "
+                           f"volume is cut off"))
     if 2.0 * sphere.radius < 5.0 * dx:
-        logger.warning("%s: %.2g cells per diameter (dx = %.3g m): below ~5 its curvature and motion are not "
-                       "resolved", prefix, 2.0 * sphere.radius / dx, dx)
+        out.append(("coarse", f"{prefix}: {2.0 * sphere.radius / dx:.2g} cells per diameter (dx = {dx:.3g} m)"))
+    return out
+
+
+#: warnings already given (a scene is validated again at every replace; say each thing once)
+_WARNED: set[str] = set()
+
+
+def _warn_once(odd: list[tuple[str, str]]) -> None:
+    cut = [m for k, m in odd if k == "cut"]
+    coarse = [m for k, m in odd if k == "coarse"]
+    lines = cut[:3] + ([f"... and {len(cut) - 3} more cut spheres"] if len(cut) > 3 else [])
+    if coarse:
+        lines.append(f"{coarse[0]}" + (f" (and {len(coarse) - 1} more spheres)" if len(coarse) > 1 else "")
+                     + ": below ~5 cells per diameter a bubble's curvature and motion are not resolved")
+    for line in lines:
+        if line not in _WARNED and len(_WARNED) < 10000:
+            _WARNED.add(line)
+            logger.warning("%s", line)
 
 
 # ---------------------------------------------------------------------------------------
