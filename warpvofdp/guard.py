@@ -125,5 +125,4 @@ class Guard:
 
     @staticmethod
     def _stop(what: str, step: int, time: float, hint: str = "a smaller time.dt") -> str:
-        return (f"guard: {what}, at step {step} (t = {time:.6g} s); the run stopped: restart from its last "
-                f"checkpoint, if it wrote one (--checkpoint-every), with {hint}")
+        return f"guard: {what}, at step {step} (t = {time:.6g} s); the run stopped (it needs {hint})"

@@ -25,6 +25,17 @@ def test_a_too_large_step_stops_at_once_naming_the_fastest_face(tmp_path):
     assert re.search(r"\|velocity_[xyz]\| = [\d.e+-]+ m/s is at [xyz]-face \(i, j, k\) = \(\d+, \d+, \d+\)", message)
 
 
+def test_with_checkpoints_the_message_says_where_to_go_back_to(tmp_path):
+    """Checkpoints at every step (a sync every step): the blow-up's message names the last
+    checkpoint, the last state that passed the guard, and the restart command with half the step."""
+    with pytest.raises(SimulationDiverged) as err:
+        run_case("cases/single_bubble.py", {**BLOW_UP, "sync_interval": "1"}, tmp_path, device="cpu",
+                 end_time=0.05, rrd=False, checkpoint_every=1e-6)
+    message = str(err.value)
+    assert "The last good state is its checkpoint at t = " in message
+    assert f"--restart {tmp_path} --set time.dt=0.00125" in message
+
+
 def test_a_liquid_fraction_out_of_range_stops_the_run(tmp_path):
     """With the CFL bound lifted the same run goes on until the advection breaks F."""
     with pytest.raises(SimulationDiverged, match=r"vof: the liquid fraction reached .* outside \[-0.001, 1.001\]"):

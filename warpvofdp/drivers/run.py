@@ -282,6 +282,8 @@ def run_case(case_path: str | None, overrides: dict[str, str] | None = None,
         # nothing lost when a run stops early: the state reached goes to the file, then a summary
         stopped_by = "interrupt" if isinstance(exc, KeyboardInterrupt) else f"diverged: {exc}"
         _save_stopped_state(sim, writer, stopped_by)
+        if isinstance(exc, SimulationDiverged):
+            raise SimulationDiverged(f"{exc}. {_way_back(out_dir, checkpointing, sim.status.dt)}") from None
         raise
     finally:
         if progress is not None:
@@ -350,6 +352,25 @@ def _summary(scene, device, p, sim, writer, metrics, completed: bool, stopped_by
         "machine": machine_record(device),
         "warp_version": wp.config.version, "warpvofdp_version": __version__,
     }
+
+
+def _way_back(out_dir: pathlib.Path, checkpointing: bool, dt: float) -> str:
+    """How to go on after a blow-up: from the last checkpoint (the last state that passed the
+    guard) with half the step, or, without checkpoints, how to get them."""
+    from warpvofdp.output.checkpoint import NAME, CheckpointError, read_checkpoint
+
+    path = out_dir / NAME
+    if checkpointing and path.is_file():
+        try:
+            t = read_checkpoint(path)[1]["time"]
+        except CheckpointError:
+            return "Its checkpoint cannot be read"
+        return (f"The last good state is its checkpoint at t = {t:.6g} s: python -m warpvofdp --restart {out_dir} "
+                f"--set time.dt={0.5 * dt:.3g}")
+    if checkpointing:
+        return ("No checkpoint was written before this (checkpoints are taken at the diagnostics syncs, every "
+                "output.sync_interval steps)")
+    return "Run it with --checkpoint-every to keep a state to go back to (--restart with a smaller time.dt)"
 
 
 def _save_stopped_state(sim, writer, reason: str) -> None:
