@@ -39,46 +39,12 @@ import pathlib
 import numpy as np
 import warp as wp
 
+from _poisson_system import System, count, asymmetry, interior, mirror_group_mean  # beside this script
 from warpvofdp.drivers.run import build_scene, load_case
 from warpvofdp.simulation import Simulation, resolve_device
-from warpvofdp.solvers.linear import ConjugateGradient
-from warpvofdp.solvers.pressure import PRESSURE_PRECONDITIONERS, PoissonOperator, make_pressure_preconditioner
-from warpvofdp.stages.flow import BoundaryData
+from warpvofdp.solvers.pressure import PRESSURE_PRECONDITIONERS
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]    # the repository (cases/)
-
-
-def interior(a):
-    return a[1:-1, 1:-1, 1:-1]
-
-
-class System:
-    """The Poisson operator of ``sim`` in precision ``real`` (rho copied, beta recomputed)."""
-
-    def __init__(self, sim, real):
-        flow, dev = sim.stage("flow"), sim.device
-        self.real, self.device = real, dev
-        self.bc = BoundaryData(sim.scene, sim.grid, real, dev)
-        self.rho = wp.array(flow.rho.numpy().astype(np.float64), dtype=real, device=dev)
-        self.op = PoissonOperator(sim.grid, self.bc, self.rho, real, dev)
-        self.op.update_coefficients()
-        self.singular = not sim.scene.boundaries.has_pressure_outlet
-        self.lengths = sim.scene.domain.lengths
-        self.num = sim.scene.numerics
-
-    def solver(self, name):
-        pre = make_pressure_preconditioner(name, self.op, self.lengths, self.singular, self.real, self.device)
-        pre.setup()
-        return ConjugateGradient(self.op, pre, self.real, self.device, self.num.pressure_rtol,
-                                 self.num.pressure_max_iter, singular=self.singular)
-
-    def true_residual(self, b, x):
-        """||b - A x|| with x and A x in float64 (this system's A in float64: ``self`` must be
-        the float64 system), so that the product itself adds no float32 rounding."""
-        Ax = wp.zeros(self.op.shape, dtype=wp.float64, device=self.device)
-        xx = wp.array(x.numpy().astype(np.float64), dtype=wp.float64, device=self.device)
-        self.op.apply(xx, Ax)
-        return float(np.linalg.norm(interior(b) - interior(Ax.numpy())))
 
 
 def traced_solve(system, cg, b, exact):
@@ -111,24 +77,6 @@ def traced_solve(system, cg, b, exact):
     return rows
 
 
-def mirror_group_mean(a):
-    """Mean of the interior of ``a`` (cells, ghosted) over the square duct's mirror group
-    (x -> W - x, y -> W - y, x <-> y): its symmetric part; the ghosts are copied unchanged."""
-    out = a.astype(np.float64)
-    s = interior(out)
-    s = 0.5 * (s + s[::-1])
-    s = 0.5 * (s + s[:, ::-1])
-    out[1:-1, 1:-1, 1:-1] = 0.5 * (s + s.transpose(1, 0, 2))
-    return out
-
-
-def asymmetry(b):
-    """||b - M b|| / (2 ||b||) over the interior for M = x-mirror, y-mirror, transpose."""
-    s = interior(b).astype(np.float64)
-    n = 2.0 * np.linalg.norm(s)
-    return tuple(float(np.linalg.norm(s - m) / n) for m in (s[::-1], s[:, ::-1], s.transpose(1, 0, 2)))
-
-
 def with_noise(cg, amplitude, seed=1):
     """Make every ``A p`` of ``cg`` carry relative noise of ``amplitude`` (uniform, per entry):
     rounding that, unlike the CPU's, does not respect the duct's mirror symmetries."""
@@ -143,13 +91,6 @@ def with_noise(cg, amplitude, seed=1):
 
     op.apply = noisy
     return lambda: setattr(op, "apply", apply)
-
-
-def count(system, cg, b):
-    wp.copy(cg.residual, wp.array(b, dtype=system.real, device=system.device))
-    x = wp.zeros(system.op.shape, dtype=system.real, device=system.device)
-    cg.solve(x)
-    return cg.result()[0]
 
 
 def main() -> None:

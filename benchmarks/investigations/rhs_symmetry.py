@@ -21,64 +21,11 @@ import pathlib
 import numpy as np
 import warp as wp
 
+from _poisson_system import System, count, asymmetry, interior, mirror_group_mean  # beside this script
 from warpvofdp.drivers.run import build_scene, load_case
 from warpvofdp.simulation import Simulation
-from warpvofdp.solvers.linear import ConjugateGradient
-from warpvofdp.solvers.pressure import PoissonOperator, make_pressure_preconditioner
-from warpvofdp.stages.flow import BoundaryData
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]    # the repository (cases/)
-
-
-# ---- the same helpers as pcg_residuals.py (kept here so that each script stands alone) ----------
-def interior(a):
-    return a[1:-1, 1:-1, 1:-1]
-
-
-class System:
-    """The Poisson operator of ``sim`` in precision ``real`` (rho copied, beta recomputed)."""
-
-    def __init__(self, sim, real):
-        flow, dev = sim.stage("flow"), sim.device
-        self.real, self.device = real, dev
-        self.bc = BoundaryData(sim.scene, sim.grid, real, dev)
-        self.rho = wp.array(flow.rho.numpy().astype(np.float64), dtype=real, device=dev)
-        self.op = PoissonOperator(sim.grid, self.bc, self.rho, real, dev)
-        self.op.update_coefficients()
-        self.singular = not sim.scene.boundaries.has_pressure_outlet
-        self.lengths = sim.scene.domain.lengths
-        self.num = sim.scene.numerics
-
-    def solver(self, name):
-        pre = make_pressure_preconditioner(name, self.op, self.lengths, self.singular, self.real, self.device)
-        pre.setup()
-        return ConjugateGradient(self.op, pre, self.real, self.device, self.num.pressure_rtol,
-                                 self.num.pressure_max_iter, singular=self.singular)
-
-
-def mirror_group_mean(a):
-    """Mean of the interior of ``a`` (cells, ghosted) over the square duct's mirror group
-    (x -> W - x, y -> W - y, x <-> y): its symmetric part; the ghosts are copied unchanged."""
-    out = a.astype(np.float64)
-    s = interior(out)
-    s = 0.5 * (s + s[::-1])
-    s = 0.5 * (s + s[:, ::-1])
-    out[1:-1, 1:-1, 1:-1] = 0.5 * (s + s.transpose(1, 0, 2))
-    return out
-
-
-def asymmetry(b):
-    """||b - M b|| / (2 ||b||) over the interior for M = x-mirror, y-mirror, transpose."""
-    s = interior(b).astype(np.float64)
-    n = 2.0 * np.linalg.norm(s)
-    return tuple(float(np.linalg.norm(s - m) / n) for m in (s[::-1], s[:, ::-1], s.transpose(1, 0, 2)))
-
-
-def count(system, cg, b):
-    wp.copy(cg.residual, wp.array(b, dtype=system.real, device=system.device))
-    x = wp.zeros(system.op.shape, dtype=system.real, device=system.device)
-    cg.solve(x)
-    return cg.result()[0]
 
 
 def main() -> None:

@@ -19,46 +19,11 @@ import time
 import numpy as np
 import warp as wp
 
+from _poisson_system import System, count, interior  # beside this script
 from warpvofdp.drivers.run import build_scene, load_case
 from warpvofdp.simulation import Simulation
-from warpvofdp.solvers.linear import ConjugateGradient
-from warpvofdp.solvers.pressure import PoissonOperator, make_pressure_preconditioner
-from warpvofdp.stages.flow import BoundaryData
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]    # the repository (cases/)
-
-
-# ---- the same helpers as pcg_residuals.py (kept here so that each script stands alone) ----------
-def interior(a):
-    return a[1:-1, 1:-1, 1:-1]
-
-
-class System:
-    """The Poisson operator of ``sim`` in precision ``real`` (rho copied, beta recomputed)."""
-
-    def __init__(self, sim, real):
-        flow, dev = sim.stage("flow"), sim.device
-        self.real, self.device = real, dev
-        self.bc = BoundaryData(sim.scene, sim.grid, real, dev)
-        self.rho = wp.array(flow.rho.numpy().astype(np.float64), dtype=real, device=dev)
-        self.op = PoissonOperator(sim.grid, self.bc, self.rho, real, dev)
-        self.op.update_coefficients()
-        self.singular = not sim.scene.boundaries.has_pressure_outlet
-        self.lengths = sim.scene.domain.lengths
-        self.num = sim.scene.numerics
-
-    def solver(self, name):
-        pre = make_pressure_preconditioner(name, self.op, self.lengths, self.singular, self.real, self.device)
-        pre.setup()
-        return ConjugateGradient(self.op, pre, self.real, self.device, self.num.pressure_rtol,
-                                 self.num.pressure_max_iter, singular=self.singular)
-
-
-def count(system, cg, b):
-    wp.copy(cg.residual, wp.array(b, dtype=system.real, device=system.device))
-    x = wp.zeros(system.op.shape, dtype=system.real, device=system.device)
-    cg.solve(x)
-    return cg.result()[0]
 
 
 def arrays(obj):

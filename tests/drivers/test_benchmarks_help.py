@@ -19,7 +19,9 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 BENCHMARKS = ROOT / "benchmarks"
-SCRIPTS = sorted(p for p in BENCHMARKS.rglob("*.py") if "results" not in p.relative_to(BENCHMARKS).parts)
+# a module whose name starts with "_" is a helper the scripts beside it import, not a script
+SCRIPTS = sorted(p for p in BENCHMARKS.rglob("*.py")
+                 if "results" not in p.relative_to(BENCHMARKS).parts and not p.name.startswith("_"))
 
 
 def _id(path: pathlib.Path) -> str:
