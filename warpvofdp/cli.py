@@ -156,13 +156,14 @@ def make_paper_parser() -> argparse.ArgumentParser:
     return parser
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM (a batch system's time limit, ``kill``): stops the run the way Ctrl-C does, so that
-    its state, summary and Rerun recording are written and closed."""
-
-
 def _on_sigterm(signum, frame):
-    raise Terminated()
+    """SIGTERM (a batch system's time limit, ``kill``): the run stops at its next sync the way
+    Ctrl-C stops it (state, summary, Rerun recording written and closed).  The handler only
+    sets the flag: an exception raised from a signal handler can land in a finaliser and be
+    lost."""
+    from warpvofdp.simulation import stop_requested
+
+    stop_requested.set()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -171,9 +172,11 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if threading_main():
         signal.signal(signal.SIGTERM, _on_sigterm)
+    from warpvofdp.simulation import StopRequested
+
     try:
         return _dispatch(argv)
-    except Terminated:
+    except StopRequested:
         print("terminated (SIGTERM): the output written so far is readable", file=sys.stderr)
         return 143
 
@@ -303,7 +306,7 @@ def _run(args) -> int:
         from warpvofdp.output.progress import ProgressLine
 
         progress = ProgressLine(scene.time.end_time, steady_tol=scene.time.steady_tol)
-    from warpvofdp.simulation import SimulationDiverged
+    from warpvofdp.simulation import SimulationDiverged, StopRequested
 
     try:
         summary = run_case(args.case, overrides, args.out, args.device, args.end_time, rrd=not args.no_rrd,
@@ -315,7 +318,7 @@ def _run(args) -> int:
     except SimulationDiverged as exc:
         print(f"error: {exc} (the output written so far is readable)", file=sys.stderr)
         return 1
-    except Terminated:
+    except StopRequested:
         raise
     except KeyboardInterrupt:
         print("interrupted: the output written so far is readable", file=sys.stderr)
@@ -335,6 +338,7 @@ def _study(args) -> int:
     from warpvofdp.scene.params import ParameterError, parse_assignments
     from warpvofdp.drivers.run import InputError, build_scene, load_case
     from warpvofdp.drivers.study import run_study
+    from warpvofdp.simulation import StopRequested
 
     _init_warp(args.quiet)
     out = args.out or pathlib.Path("out") / f"study_{pathlib.Path(args.case).stem}"
@@ -360,7 +364,7 @@ def _study(args) -> int:
                   end_time=args.end_time, rrd=not args.no_rrd, overwrite=args.overwrite)
     except InputError as exc:
         return _input_error(str(exc))
-    except Terminated:
+    except StopRequested:
         raise
     except KeyboardInterrupt:
         print(f"interrupted: the study's finished runs are in {out} (study.csv lists them)", file=sys.stderr)
@@ -372,6 +376,7 @@ def _study(args) -> int:
 
 def _paper(args, argv) -> int:
     from warpvofdp.paper.runs import FULL, QUICK, main_paper
+    from warpvofdp.simulation import StopRequested
     from warpvofdp.scene.params import ParameterError, parse_assignments
     from warpvofdp.drivers.run import InputError
 
@@ -407,7 +412,7 @@ def _paper(args, argv) -> int:
                    say=(lambda line: None) if args.quiet else (lambda line: print(line, flush=True)))
     except (InputError, ParameterError, FileNotFoundError) as exc:
         return _input_error(str(exc))
-    except Terminated:
+    except StopRequested:
         raise
     except KeyboardInterrupt:
         print(f"interrupted: the completed runs in {out} are kept (they are reused next time)", file=sys.stderr)

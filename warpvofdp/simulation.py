@@ -13,14 +13,17 @@ The stages come from the ordered table :data:`warpvofdp.stages.table.STAGE_KINDS
 (only those the scene wants are built; :mod:`warpvofdp.stages.stage` is the
 protocol).  The loop calls only the stages' hooks: it never reads a stage's arrays.
 The step touches no host memory, so on CUDA it is captured once in a graph and
-replayed; the host reads the diagnostics buffer every ``sync_interval`` steps, and
-only then.
+replayed; the host reads the diagnostics buffer every ``sync_interval`` steps, and the
+blow-up guard (:mod:`warpvofdp.guard`) looks at it, without emptying it, every
+``numerics.guard_interval`` steps.  A run can be checkpointed and continued
+(:meth:`Simulation.checkpoint_state`, :meth:`Simulation.restore_state`).
 """
 from __future__ import annotations
 
 import contextlib
 import logging
 import math
+import threading
 import time as wallclock
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
@@ -35,7 +38,17 @@ from warpvofdp.scene.core import Scene
 from warpvofdp.stages.stage import SimulationDiverged, Stage, StageContext
 from warpvofdp.stages.table import StageKind, build_stages, kinds_for
 
-__all__ = ["Simulation", "RunStatus", "SimulationDiverged", "resolve_device"]
+__all__ = ["Simulation", "RunStatus", "SimulationDiverged", "StopRequested", "resolve_device", "stop_requested"]
+
+
+class StopRequested(KeyboardInterrupt):
+    """A stop asked from outside (SIGTERM: a batch system's time limit, ``kill``), raised by the
+    loop after a sync, so the run ends as on Ctrl-C: state, summary and recordings written."""
+
+
+#: set by a signal handler (the command line's, on SIGTERM); the loop stops at its next sync.
+#: Process-wide on purpose: a signal is.
+stop_requested = threading.Event()
 
 logger = logging.getLogger(__name__)
 
@@ -323,6 +336,8 @@ class Simulation:
                         next_checkpoint += checkpoint_every
             if done:
                 break
+            if stop_requested.is_set():
+                raise StopRequested(f"stop requested at t = {status.time:.6g} s, step {status.step}")
         wp.synchronize_device(self.device)
         status.wall_time_s = wallclock.perf_counter() - start
         if status.steady:

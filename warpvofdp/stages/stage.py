@@ -100,16 +100,6 @@ class StageContext:
     time: wp.array
     step_count: wp.array
 
-    @classmethod
-    def standalone(cls, scene, device: str = "cpu", dt: float = 0.0) -> "StageContext":
-        """A context outside a simulation (tests, benchmarks): clock at t = 0 with step ``dt`` [s]."""
-        real = wp.float32 if scene.numerics.precision == "float32" else wp.float64
-        grid = Grid(cells=scene.domain.cells, lengths=scene.domain.lengths, origin=scene.domain.origin)
-        with wp.ScopedDevice(device):
-            return cls(scene=scene, grid=grid, device=device, real=real,
-                       dt=wp.array([dt], dtype=real), dt64=wp.array([dt], dtype=wp.float64),
-                       time=wp.zeros(1, dtype=wp.float64), step_count=wp.zeros(1, dtype=wp.int32))
-
 
 @dataclass
 class Guarded:
