@@ -193,7 +193,8 @@ def make_bench_parser() -> argparse.ArgumentParser:
         description="Time the step of a case (--case) or of the bubble swarm at N^3 cells (--grid N; "
                     "cases/bubble_swarm.py) after warm-up: ms per step, cell-steps/s, particle-steps/s, "
                     "collisions/s, pressure iterations, launches and bytes moved per step, per stage; "
-                    "--sweep runs the swarm at 64^3 ... 384^3 (16^3 ... 32^3 on a CPU).")
+                    "--sweep runs the swarm at 64^3 ... 384^3 and with 1e4 ... 1e6 particles (smaller on a "
+                    "CPU).")
     parser.add_argument("--case", default=None, help="case file  [cases/bubble_swarm.py]")
     parser.add_argument("--grid", type=int, default=None, metavar="N", help="the swarm's cells per side")
     parser.add_argument("--sweep", action="store_true", help="the swarm at a series of grids")
@@ -208,7 +209,7 @@ def make_bench_parser() -> argparse.ArgumentParser:
 
 
 def _bench(args) -> int:
-    from warpvofdp.drivers.bench import bench, sweep_sizes, table
+    from warpvofdp.drivers.bench import bench, sweep_particles, sweep_sizes, table
     from warpvofdp.drivers.run import InputError, build_scene, check_memory, load_case
     from warpvofdp.output.hdf5 import strict_json_value
     from warpvofdp.scene.params import ParameterError, parse_assignments
@@ -224,10 +225,12 @@ def _bench(args) -> int:
                 raise InputError(f"--{name}: must be a positive number of steps")
         device = _device_or_error(args.device)
         case = load_case(args.case or (swarm if swarm.is_file() else "cases/bubble_swarm.py"))
-        grids = sweep_sizes(device) if args.sweep else [args.grid]
+        loads = [{"resolution": str(args.grid)} if args.grid else {}]
+        if args.sweep:
+            loads = [{"resolution": str(n)} for n in sweep_sizes(device)] + sweep_particles(device)
         scenes = []
-        for n in grids:
-            scene, _ = build_scene(case, {**overrides, **({"resolution": str(n)} if n else {})})
+        for load in loads:
+            scene, _ = build_scene(case, {**overrides, **load})
             try:
                 check_memory(scene, device)
             except InputError:

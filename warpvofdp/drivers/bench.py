@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import math
 import time
 
 import numpy as np
@@ -145,3 +146,14 @@ def table(result: dict) -> str:
 def sweep_sizes(device: str) -> list[int]:
     """The grids of ``--sweep``: 64^3 ... 384^3 where the device's memory allows."""
     return [64, 128, 256, 384] if wp.get_device(device).is_cuda else [16, 24, 32]
+
+
+def sweep_particles(device: str) -> list[dict[str, str]]:
+    """The particle loads of ``--sweep`` (overrides of the swarm at 64^3, 16^3 on a CPU): 1e4 ...
+    1e6 particles of 400 um, the box grown with the count so that the solids stay at most 10 %
+    of it (0.04 m up to 1e5 particles, 0.069 m at 1e6)."""
+    cuda = wp.get_device(device).is_cuda
+    counts = [10_000, 100_000, 1_000_000] if cuda else [1_000, 10_000]
+    volume = math.pi / 6.0 * 4e-4 ** 3
+    return [{"resolution": "64" if cuda else "16", "particles": str(n),
+             "box": f"{max(0.04, (n * volume / 0.1) ** (1.0 / 3.0)):.4g}"} for n in counts]
