@@ -22,10 +22,11 @@ warpvofdp: DNS of gas-liquid-solid flows (VOF + discrete particles) on NVIDIA Wa
   python -m warpvofdp study CASE.py --resolutions 10 20 40   error against run time
   python -m warpvofdp paper [--quick] [--only a,f,coaxial] [--report-only]   the paper's Results
   python -m warpvofdp bench [--case CASE.py | --grid N | --sweep]    step cost by stage
+  python -m warpvofdp CASE.py --checkpoint-every T ...   then   python -m warpvofdp --restart OUT
 
 Output goes to --out (default out/<case>): <case>.h5 (fields, diagnostics),
-<case>.xdmf (open in ParaView), <case>.rrd (Rerun), summary.json.
-Exit codes: 0 success, 2 bad input, 1 failure of the run.
+<case>.xdmf (open in ParaView), <case>.rrd (Rerun), summary.json, checkpoint.h5.
+Exit codes: 0 success, 2 bad input, 1 failure of the run, 130 interrupted, 143 terminated.
 """
 
 
