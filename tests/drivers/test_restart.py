@@ -111,11 +111,16 @@ def test_a_finished_run_extends_to_a_later_end_time(tmp_path):
     first = run_case(CASE, SCENE, tmp_path, device="cpu", end_time=0.01, rrd=False, checkpoint_every=0.1)
     with pytest.raises(InputError, match="nothing to continue"):
         run_case(None, device="cpu", rrd=False, restart=tmp_path)
+    with pytest.raises(InputError, match="another grid"):          # the checkpoint's arrays do not fit
+        run_case(None, {"resolution": "8"}, device="cpu", end_time=0.02, rrd=False, restart=tmp_path)
     longer = run_case(None, device="cpu", end_time=0.02, rrd=False, restart=tmp_path)
     assert longer["end_time"] == pytest.approx(0.02, abs=1e-12) and longer["steps"] > first["steps"]
     with h5py.File(tmp_path / "single_bubble.h5") as f:
         steps = f["diagnostics/step"][()]
     assert np.array_equal(steps, np.arange(1, longer["steps"] + 1))   # one row per step, no gap, no repeat
+    (tmp_path / "single_bubble.h5").unlink()
+    with pytest.raises(InputError, match="cannot be continued"):
+        run_case(None, device="cpu", end_time=0.03, rrd=False, restart=tmp_path)
 
 
 def test_an_output_folder_holding_a_run_is_refused(tmp_path):

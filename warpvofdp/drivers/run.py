@@ -225,8 +225,11 @@ def run_case(case_path: str | None, overrides: dict[str, str] | None = None,
             sim.restore_state(plan["state"])
         except ValueError as exc:
             raise InputError(f"--restart: {exc}") from None
-        writer = RunWriter.resume(out_dir, scene.name, sim.grid, list(sim.diagnostic_names),
-                                  plan["meta"]["writer"])
+        try:
+            writer = RunWriter.resume(out_dir, scene.name, sim.grid, list(sim.diagnostic_names),
+                                      plan["meta"]["writer"])
+        except (OSError, ValueError, KeyError) as exc:
+            raise InputError(f"--restart: the run's file cannot be continued ({exc})") from None
         logger.info("restarted from %s at t = %.6g s, step %d", plan["path"], sim.status.time, sim.status.step)
     else:
         attrs = {"scene": json.dumps(strict_json_value(scene.to_dict()), default=str), "device": device,
