@@ -101,6 +101,8 @@ def _init_warp(quiet: bool) -> None:
 
     import warp as wp
 
+    # Warp's own start-up and module-load lines go through its log level (config.log_level since
+    # 1.19); keep them out unless debugging
     if hasattr(wp.config, "log_level"):
         wp.config.log_level = logging.WARNING
     else:  # older Warp
@@ -117,16 +119,9 @@ def _init_warp(quiet: bool) -> None:
 
 
 def _setup_logging(quiet: bool) -> None:
+    """The package's log lines on stderr (Warp's own were quietened by :func:`_init_warp`)."""
     logging.basicConfig(level=logging.WARNING if quiet else logging.INFO,
                         format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
-    import warp as wp
-
-    # Warp's own start-up and module-load lines go through its log level (1.19:
-    # config.log_level, a logging level); keep them out unless debugging
-    if hasattr(wp.config, "log_level"):
-        wp.config.log_level = logging.WARNING
-    else:  # older Warp
-        wp.config.quiet = True
 
 
 def make_paper_parser() -> argparse.ArgumentParser:

@@ -135,12 +135,8 @@ class CouplingStage(Stage):
         self.flow, self.particles, self.options = flow, particles, options
         self.device, self.real, grid = context.device, context.real, context.grid
         self.grid = grid
-        vec3d = wp.types.vector(3, wp.float64)
-        self.count = int(particles.count)
-        self.two_way = bool(options.two_way)
-        self.origin = vec3d(*grid.origin)
-        self.inv_dx = vec3d(*[1.0 / d for d in grid.spacing])
-        self.n = wp.vec3i(*grid.cells)
+        ff = self.fluid_forces   # the same lattice: its particle count, origin, 1/dx, cells
+        self.count, self.two_way, self.origin, self.inv_dx, self.n = ff.count, ff.two_way, ff.origin, ff.inv_dx, ff.n
         self.inv_cell_volume = 1.0 / float(np.prod(grid.spacing))
         self.num_cells = float(grid.num_cells)
         self.stats = self.fluid_forces.stats
